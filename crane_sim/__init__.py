@@ -1,0 +1,1 @@
+"""crane_sim: inverse dynamics and control of rotary cranes executing a prescribed load motion."""

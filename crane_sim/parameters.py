@@ -1,0 +1,71 @@
+"""Physical parameters of the crane (paper section 6.2 data as defaults).
+
+One dataclass, one place: the URDF supplies the geometry, these values override its inertial data
+(see :func:`crane_sim.model.CraneModel.from_parameters`), so nobody edits the file to change a mass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+DEFAULT_URDF = Path(__file__).resolve().parent.parent / "models" / "crane.urdf"
+
+
+class ParameterError(ValueError):
+    """A physical parameter is outside what is allowed; the message names it and its value."""
+
+
+@dataclass(frozen=True)
+class CraneParameters:
+    """Crane data of eq. (2.1) in SI units; defaults are the paper's (section 6.2, no damping).
+
+    Attributes:
+        urdf: path of the crane URDF (geometry and joint names).
+        load_mass: m, point-mass load [kg].
+        trolley_mass: m_t [kg].
+        bridge_inertia: J_b, bridge moment of inertia about the slewing axis [kg m^2].
+        winch_inertia: J_w [kg m^2], enters as rotor inertia J_w / r_w^2 on l.
+        winch_radius: r_w [m]; winch angle alpha = (l - l0) / r_w.
+        gravity: g [m/s^2], acting along -z.
+        bridge_damping: D_phi [N m s], torque -D_phi * dphi.
+        trolley_damping: D_s [N s/m], force -D_s * ds.
+        winch_damping: D_alpha [N m s] on the winch angle, i.e. -(D_alpha / r_w^2) * dl on l.
+    """
+
+    urdf: Path = DEFAULT_URDF
+    load_mass: float = 100.0
+    trolley_mass: float = 10.0
+    bridge_inertia: float = 480.0
+    winch_inertia: float = 0.1
+    winch_radius: float = 0.1
+    gravity: float = 9.81
+    bridge_damping: float = 0.0
+    trolley_damping: float = 0.0
+    winch_damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        positive = ("load_mass", "winch_radius", "gravity")
+        non_negative = (
+            "trolley_mass",
+            "bridge_inertia",
+            "winch_inertia",
+            "bridge_damping",
+            "trolley_damping",
+            "winch_damping",
+        )
+        for f in fields(self):
+            if f.name == "urdf":
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ParameterError(f"crane.{f.name} must be a number, got {value!r}")
+            if value != value or value in (float("inf"), float("-inf")):
+                raise ParameterError(f"crane.{f.name} must be finite, got {value!r}")
+            if f.name in positive and value <= 0:
+                raise ParameterError(f"crane.{f.name} must be > 0, got {value!r}")
+            if f.name in non_negative and value < 0:
+                raise ParameterError(f"crane.{f.name} must be >= 0, got {value!r}")
+        object.__setattr__(self, "urdf", Path(self.urdf))
+        if not self.urdf.is_file():
+            raise ParameterError(f"crane.urdf: file not found: {self.urdf}")
