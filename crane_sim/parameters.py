@@ -9,10 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from crane_sim.errors import ScenarioError
+
 DEFAULT_URDF = Path(__file__).resolve().parent.parent / "models" / "crane.urdf"
 
 
-class ParameterError(ValueError):
+class ParameterError(ScenarioError):
     """A physical parameter is outside what is allowed; the message names it and its value."""
 
 

@@ -1,0 +1,134 @@
+"""Casadi twin of a Pinocchio model: M, h, Φ, C, Ċq̇ as exact symbolic expressions.
+
+pip's Pinocchio has no casadi bindings, so the twin is rebuilt here by walking the pin.Model's
+joints, placements, inertias, armature and gravity. Supported: revolute and prismatic joints with any
+axis (one coordinate each). The dynamics follow from the Lagrangian L = T − V:
+
+    M(q) = Σ_b m_b J_cᵀ J_c + J_ωᵀ R I_c Rᵀ J_ω + diag(armature)
+    h(q, v) = ∂(M v)/∂q · v − ½ ∂(vᵀ M v)/∂q + ∂V/∂q        (Coriolis, centrifugal, gravity of 2.8)
+
+which is what Pinocchio's CRBA and nonLinearEffects compute, so the two check each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from crane_sim.errors import CraneSimError
+from crane_sim.system import ServoSystem
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _joint_kind_and_axis(joint: pin.JointModel) -> tuple[str, np.ndarray]:
+    """('revolute' | 'prismatic', unit axis in the joint frame) of a one-coordinate joint."""
+    name = joint.shortname()
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        axis = np.asarray(joint.extract().axis, dtype=float)
+        return ("revolute" if "Revolute" in name else "prismatic"), axis / np.linalg.norm(axis)
+    if name[:-1] in ("JointModelR", "JointModelP") and name[-1] in _AXES:
+        return ("revolute" if name[-2] == "R" else "prismatic"), np.array(_AXES[name[-1]])
+    raise CraneSimError(f"joint type {name} is not supported by the casadi twin")
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class SymbolicDynamics:
+    """Symbolic (casadi SX) quantities of a :class:`ServoSystem` in Pinocchio coordinate order.
+
+    Attributes:
+        q, v: the coordinate and velocity symbols (nv each).
+        mass_matrix: M(q), (nv × nv).
+        bias_forces: h(q, v) = C(q, v) v + g(q).
+        output_position: Φ(q), the output point's world position (3.1; eq. 2.7 for the crane).
+        output_jacobian: C(q) = ∂Φ/∂q (3.2).
+        output_bias_acceleration: Ċ(q, v) v.
+    """
+
+    q: ca.SX
+    v: ca.SX
+    mass_matrix: ca.SX
+    bias_forces: ca.SX
+    output_position: ca.SX
+    output_jacobian: ca.SX
+    output_bias_acceleration: ca.SX
+
+    def functions(self) -> dict[str, ca.Function]:
+        """Numeric casadi Functions of every quantity, for checks and notebooks."""
+        q, v = self.q, self.v
+        return {
+            "mass_matrix": ca.Function("mass_matrix", [q], [self.mass_matrix]),
+            "bias_forces": ca.Function("bias_forces", [q, v], [self.bias_forces]),
+            "output_position": ca.Function("output_position", [q], [self.output_position]),
+            "output_jacobian": ca.Function("output_jacobian", [q], [self.output_jacobian]),
+            "output_bias_acceleration": ca.Function(
+                "output_bias_acceleration", [q, v], [self.output_bias_acceleration]
+            ),
+        }
+
+
+def symbolic_dynamics(system: ServoSystem) -> SymbolicDynamics:
+    """Build the casadi twin of ``system.model`` (the same pin.Model the numeric side uses)."""
+    model = system.model
+    nv = model.nv
+    q = ca.SX.sym("q", nv)
+    v = ca.SX.sym("v", nv)
+    rotations: list[ca.SX] = [ca.SX.eye(3)]
+    positions: list[ca.SX] = [ca.SX.zeros(3)]
+    # angular-velocity Jacobian of each joint frame, built up along the chain
+    angular_jacobians: list[ca.SX] = [ca.SX.zeros(3, nv)]
+    kinetic = ca.SX(0)
+    potential = ca.SX(0)
+    gravity = np.asarray(model.gravity.linear, dtype=float)
+    for i in range(1, model.njoints):
+        joint = model.joints[i]
+        kind, axis = _joint_kind_and_axis(joint)
+        parent = model.parents[i]
+        placement = model.jointPlacements[i]
+        rot = rotations[parent] @ ca.SX(placement.rotation)
+        pos = positions[parent] + rotations[parent] @ ca.SX(placement.translation)
+        qi = q[joint.idx_q]
+        jac_w = ca.SX(angular_jacobians[parent])
+        if kind == "revolute":
+            skew = _skew(axis)
+            rot = rot @ (ca.SX.eye(3) + ca.sin(qi) * skew + (1 - ca.cos(qi)) * (skew @ skew))
+            jac_w[:, joint.idx_v] = jac_w[:, joint.idx_v] + rot @ axis
+        else:
+            pos = pos + rot @ (axis * qi)
+        rotations.append(rot)
+        positions.append(pos)
+        angular_jacobians.append(jac_w)
+        inertia = model.inertias[i]
+        if inertia.mass > 0 or np.any(inertia.inertia != 0):
+            com = pos + rot @ ca.SX(inertia.lever)
+            com_velocity = ca.jtimes(com, q, v)
+            omega = jac_w @ v
+            kinetic += 0.5 * inertia.mass * ca.dot(com_velocity, com_velocity)
+            kinetic += 0.5 * ca.dot(omega, rot @ ca.SX(inertia.inertia) @ rot.T @ omega)
+            potential -= inertia.mass * ca.dot(ca.SX(gravity), com)
+    kinetic += 0.5 * ca.dot(v, ca.SX(np.asarray(model.armature)) * v)
+    mass_matrix = ca.simplify(ca.hessian(kinetic, v)[0])
+    momentum = mass_matrix @ v
+    bias = ca.jtimes(momentum, q, v) - ca.gradient(kinetic, q) + ca.gradient(potential, q)
+
+    frame = model.frames[system.output_frame_id]
+    joint_id = frame.parentJoint
+    out_pos = positions[joint_id] + rotations[joint_id] @ ca.SX(frame.placement.translation)
+    out_jac = ca.jacobian(out_pos, q)
+    out_bias = ca.jtimes(out_jac @ v, q, v)
+    return SymbolicDynamics(
+        q=q,
+        v=v,
+        mass_matrix=mass_matrix,
+        bias_forces=bias,
+        output_position=out_pos,
+        output_jacobian=out_jac,
+        output_bias_acceleration=out_bias,
+    )
