@@ -1,0 +1,260 @@
+"""Servo-constraint inverse dynamics: the index-3 DAE (4.1) and its BDF-k Newton stepper (5.1).
+
+Generic: it takes a :class:`~crane_sim.system.ServoSystem` (a Pinocchio model, an output frame and an
+actuation map), never crane formulas. With n coordinates, m = 3 outputs and k = n − m independent
+coordinates, the unknowns of one step are z = [q, v, u] (2n + m) and the equations (5.1) are
+
+    (4.1a)  q' − v = 0                                         n rows
+    (4.1b)  Dᵀ (M v' − F) = 0,   F = Bᵀu − h − d ⊙ v          k rows
+    (4.1c)  b = C M⁻¹ F − ξ + s = 0,   ξ = γ̈_d − Ċ v           m rows
+    (4.1d)  c = Φ(q) − γ_d = 0                                 m rows
+
+where ' is the BDF-k derivative at t_{n+1}, D = [I; −W⁻¹U] from the partitioning C = [U, W] (4.2),
+and s is the stabilising term αċ + βc + γ∫c of (5.2) (zero for pure inverse dynamics). Newton uses
+the exact Jacobian of the casadi twin, generated as C and compiled once (see :mod:`crane_sim.codegen`).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from crane_sim.codegen import NativeStepper, PythonStepper, make_stepper
+from crane_sim.errors import InfeasibleMotionError, SolverError
+from crane_sim.symbolic import symbolic_dynamics
+from crane_sim.system import ServoSystem
+
+BDF_COEFFICIENTS: dict[int, tuple[float, ...]] = {
+    1: (1.0, -1.0),
+    2: (3 / 2, -2.0, 1 / 2),
+    3: (11 / 6, -3.0, 3 / 2, -1 / 3),
+    4: (25 / 12, -4.0, 3.0, -4 / 3, 1 / 4),
+    5: (137 / 60, -5.0, 5.0, -10 / 3, 5 / 4, -1 / 5),
+}
+"""Fixed-step BDF-k coefficients α_j: Σ_j α_j y_{n+1−j} = Δt y'_{n+1}."""
+
+OUTPUT_AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class ServoOptions:
+    """Stepper settings: BDF order k (1 = backward Euler of the paper), Δt [s], Newton settings.
+
+    ``tol`` bounds the last Newton update, component-wise relative to (1 + |z_i|) and weighted by
+    1 for q, Δt for v and Δt² for u (the scaling of index-2 and index-3 variables).
+    """
+
+    order: int = 1
+    dt: float = 0.01
+    tol: float = 1e-10
+    max_iter: int = 25
+
+    def __post_init__(self) -> None:
+        if self.order not in BDF_COEFFICIENTS:
+            raise ValueError(
+                f"BDF order must be one of {sorted(BDF_COEFFICIENTS)}, got {self.order}"
+            )
+
+
+class ServoEquations:
+    """The symbolic governing equations (4.1)/(5.1) of one system, and functions derived from them.
+
+    Residual parameters p = [a0, qh (n), vh (n), γ_d (3), γ̈_d (3), s (3)]: the BDF derivative of
+    y is a0·y + yh, and s is the stabilising term of (5.2).
+    """
+
+    def __init__(self, system: ServoSystem) -> None:
+        self.system = system
+        twin = symbolic_dynamics(system)
+        n, n_u = system.nv, len(system.input_names)
+        ind, dep = list(system.independent), list(system.dependent)
+        q, v = twin.q, twin.v
+        u = ca.SX.sym("u", n_u)
+        a0 = ca.SX.sym("a0")
+        q_hist, v_hist = ca.SX.sym("qh", n), ca.SX.sym("vh", n)
+        gamma, ddgamma, stab = ca.SX.sym("gamma", 3), ca.SX.sym("ddgamma", 3), ca.SX.sym("stab", 3)
+        actuation = ca.DM(system.actuation)
+        force = actuation.T @ u - twin.bias_forces - ca.DM(system.damping) * v
+        jac = twin.output_jacobian
+        w_block, u_block = jac[:, dep], jac[:, ind]
+        complement = ca.SX.zeros(n, len(ind))
+        complement[ind, :] = ca.SX.eye(len(ind))
+        complement[dep, :] = -ca.solve(w_block, u_block)
+        accel_free = ca.solve(twin.mass_matrix, force)
+        dv = a0 * v + v_hist
+        residual = ca.vertcat(
+            a0 * q + q_hist - v,
+            complement.T @ (twin.mass_matrix @ dv - force),
+            jac @ accel_free - (ddgamma - twin.output_bias_acceleration) + stab,
+            twin.output_position - gamma,
+        )
+        z = ca.vertcat(q, v, u)
+        params = ca.vertcat(a0, q_hist, v_hist, gamma, ddgamma, stab)
+        self.n, self.n_u = n, n_u
+        self.n_z = 2 * n + n_u
+        self.n_ref = 9
+        self.residual_jacobian = ca.Function(
+            "servo_residual", [z, params], [residual, ca.densify(ca.jacobian(residual, z))]
+        )
+        self.residual = ca.Function("residual", [z, params], [residual])
+        self.diagnostics = ca.Function(
+            "diagnostics",
+            [q],
+            [w_block, jac @ ca.solve(twin.mass_matrix, actuation.T)],
+        )
+        # static equilibrium at rest with the output at γ: (4.1b)-(4.1d) with v = v' = 0
+        rest = ca.vertcat(complement.T @ (-force), jac @ accel_free, twin.output_position - gamma)
+        rest = ca.substitute(rest, v, ca.SX.zeros(n))
+        self.rest_equations = ca.Function("rest", [ca.vertcat(q, u), gamma], [rest])
+        names = [f"kinematics (4.1a) {c}" for c in system.coordinate_names]
+        names += [f"projected dynamics (4.1b) {system.coordinate_names[i]}" for i in ind]
+        names += [f"acceleration constraint b (4.1c) {a}" for a in OUTPUT_AXES]
+        names += [f"servo constraint c (4.1d) {a}" for a in OUTPUT_AXES]
+        self.equation_names = tuple(names)
+
+    @cached_property
+    def stepper(self) -> NativeStepper | PythonStepper:
+        """The compiled stepper (or the casadi-VM fallback when no C compiler exists)."""
+        return make_stepper(self.residual_jacobian, self.n, self.n_z, self.n_ref)
+
+    def rest_state(self, gamma0: np.ndarray, tol: float = 1e-12) -> np.ndarray:
+        """z0 = [q0, 0, u0]: the system at rest holding its output at γ0 (rope vertical for the crane)."""
+        system = self.system
+        guess_q = system.rest_guess(gamma0)
+        unknown = ca.SX.sym("qu", self.n + self.n_u)
+        gamma = ca.DM(gamma0)
+        equations = ca.Function("rest_at", [unknown], [self.rest_equations(unknown, gamma)])
+        solver = ca.rootfinder(
+            "rest", "newton", equations, {"abstol": tol, "max_iter": 50, "error_on_fail": False}
+        )
+        solution = np.array(solver(np.concatenate([guess_q, np.zeros(self.n_u)]))).ravel()
+        residual = np.abs(np.array(self.rest_equations(solution, gamma)).ravel()).max()
+        if not np.all(np.isfinite(solution)) or residual > 1e-8:
+            raise InfeasibleMotionError(
+                f"no rest state holds the output at {list(map(float, gamma0))}: static residual "
+                f"{residual:.3g}",
+                time=0.0,
+            )
+        q0 = solution[: self.n]
+        return np.concatenate([q0, np.zeros(self.n), solution[self.n :]])
+
+
+@dataclass
+class ServoResult:
+    """Solution of the servo-constraint DAE on a time grid (Pinocchio coordinate order).
+
+    Attributes:
+        t: times [s], shape (N + 1,), t[0] = t0.
+        q, v: coordinates and velocities, shape (n, N + 1).
+        u: control inputs (feedforward), shape (n_u, N + 1); u[:, 0] is the rest control.
+        iterations: Newton iterations per step, shape (N,).
+        residual_norm: max |r| at the last Newton iterate per step, shape (N,).
+        wall_time: seconds spent in the stepper.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    u: np.ndarray
+    iterations: np.ndarray
+    residual_norm: np.ndarray
+    wall_time: float
+    backend: str = field(default="native")
+
+
+class ServoSolver:
+    """Inverse dynamics of a :class:`ServoSystem` along a prescribed output path, by BDF-k (5.1)."""
+
+    def __init__(self, system: ServoSystem, options: ServoOptions | None = None) -> None:
+        self.system = system
+        self.options = options or ServoOptions()
+        self.equations = ServoEquations(system)
+
+    @cached_property
+    def newton_weights(self) -> np.ndarray:
+        """Weights of the Newton update in the convergence test: 1 (q), Δt (v), Δt² (u)."""
+        eq, dt = self.equations, self.options.dt
+        return np.concatenate([np.ones(eq.n), np.full(eq.n, dt), np.full(eq.n_u, dt**2)])
+
+    def solve(
+        self, t: np.ndarray, gamma: np.ndarray, ddgamma: np.ndarray, z0: np.ndarray | None = None
+    ) -> ServoResult:
+        """Advance (5.1) over the grid ``t`` (uniform, step options.dt) for γ_d, γ̈_d of shape (3, N+1).
+
+        The motion starts from the consistent rest state under γ_d(t0) unless ``z0`` is given; the
+        BDF history before t0 is that rest state (exact for a rest-to-rest path starting at rest).
+        """
+        opts, eq = self.options, self.equations
+        n_steps = t.size - 1
+        z = np.empty((n_steps + 1, eq.n_z))
+        z[0] = eq.rest_state(gamma[:, 0]) if z0 is None else z0
+        ref = np.zeros((n_steps, eq.n_ref))
+        ref[:, 0:3] = gamma[:, 1:].T
+        ref[:, 3:6] = ddgamma[:, 1:].T
+        q_hist = np.tile(z[0, : eq.n], (opts.order, 1))
+        v_hist = np.tile(z[0, eq.n : 2 * eq.n], (opts.order, 1))
+        stepper = eq.stepper
+        start = time.perf_counter()
+        outcome = stepper.run(
+            BDF_COEFFICIENTS[opts.order], opts.dt, ref, self.newton_weights, opts.tol,
+            opts.max_iter, None, z, q_hist, v_hist,
+        )  # fmt: skip
+        wall = time.perf_counter() - start
+        if outcome.failed_step >= 0:
+            self._raise_failure(t, z, ref, q_hist, v_hist, outcome)
+        n = eq.n
+        return ServoResult(
+            t=t,
+            q=z[:, :n].T.copy(),
+            v=z[:, n : 2 * n].T.copy(),
+            u=z[:, 2 * n :].T.copy(),
+            iterations=outcome.iterations,
+            residual_norm=outcome.residual_norm,
+            wall_time=wall,
+            backend=stepper.backend,
+        )
+
+    def _raise_failure(self, t, z, ref, q_hist, v_hist, outcome) -> None:
+        """Raise SolverError (or InfeasibleMotionError for a singular W) for the failed step."""
+        eq, opts = self.equations, self.options
+        step = outcome.failed_step
+        time_fail = float(t[step + 1])
+        iterate = z[step + 1]
+        alpha = BDF_COEFFICIENTS[opts.order]
+        params = np.concatenate(
+            [
+                [alpha[0] / opts.dt],
+                alpha[1:] @ q_hist / opts.dt,
+                alpha[1:] @ v_hist / opts.dt,
+                ref[step],
+            ]
+        )
+        residual = np.array(eq.residual(iterate, params)).ravel()
+        w_block, _ = (np.array(x) for x in eq.diagnostics(iterate[: eq.n]))
+        names = self.system.coordinate_names
+        pose = ", ".join(f"{names[i]} = {iterate[i]:.4g}" for i in range(eq.n))
+        with np.errstate(invalid="ignore"):
+            cond = np.linalg.cond(w_block) if np.all(np.isfinite(w_block)) else np.inf
+        if not np.isfinite(cond) or cond > 1e12:
+            raise InfeasibleMotionError(
+                f"singular partition block W of C = [U, W] (4.2) at t = {time_fail:.4g} s "
+                f"(condition number {cond:.3g}); pose {pose}",
+                time=time_fail,
+            )
+        finite = np.where(np.isfinite(residual), np.abs(residual), np.inf)
+        worst = np.argsort(-finite)[:3]
+        failing = "; ".join(f"{eq.equation_names[i]}: {residual[i]:.3g}" for i in worst)
+        reason = {
+            1: f"no convergence in {opts.max_iter} iterations",
+            2: "singular Jacobian",
+            3: "non-finite residual",
+        }[int(outcome.status)]
+        raise SolverError(
+            f"Newton failed at t = {time_fail:.4g} s ({reason}); residual norm "
+            f"{np.max(finite):.3g}; largest residuals: {failing}; pose {pose}",
+            time=time_fail,
+        )
