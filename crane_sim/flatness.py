@@ -19,8 +19,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from crane_sim.errors import InfeasibleMotionError
-from crane_sim.model import PAPER_COORDINATES, CraneModel
+from crane_sim.feasibility import check_motion
+from crane_sim.model import CraneModel
 from crane_sim.system import SystemEvaluator
 
 
@@ -92,40 +92,8 @@ class FlatnessSolver:
         force = np.zeros((3, 3, n)) if force is None else force
         q, dq, ddq, tension = (np.array(x) for x in self._map.map(n)(*reference, *force))
         q[0] = np.unwrap(q[0])
-        self._check_feasible(t, reference[0], q, tension.ravel())
+        check_motion(self.crane, t, reference[0], q, tension.ravel())
         return q, dq, ddq, tension.ravel()
-
-    def _check_feasible(
-        self, t: np.ndarray, position: np.ndarray, q: np.ndarray, tension: np.ndarray
-    ) -> None:
-        above = np.flatnonzero(position[2] >= 0)
-        if above.size:
-            i = above[0]
-            raise InfeasibleMotionError(
-                f"load above the girder plane at t = {t[i]:.4g} s: z = {position[2, i]:.4g} m, "
-                "allowed z < 0",
-                time=float(t[i]),
-            )
-        slack = np.flatnonzero(~(tension > 0))
-        if slack.size:
-            i = slack[0]
-            raise InfeasibleMotionError(
-                f"slack rope at t = {t[i]:.4g} s: the required rope tension is {tension[i]:.4g} N "
-                "(the load would have to fall faster than gravity)",
-                time=float(t[i]),
-            )
-        model = self.crane.system.model
-        lower = self.crane.to_paper(model.lowerPositionLimit)
-        upper = self.crane.to_paper(model.upperPositionLimit)
-        outside = (q < lower[:, None]) | (q > upper[:, None])
-        if outside.any():
-            coord, i = np.argwhere(outside.T)[0][::-1]
-            name = PAPER_COORDINATES[coord]
-            raise InfeasibleMotionError(
-                f"load out of reach at t = {t[i]:.4g} s: {name} = {q[coord, i]:.4g} is outside its "
-                f"joint limits [{lower[coord]:.4g}, {upper[coord]:.4g}] in {self.crane.params.urdf.name}",
-                time=float(t[i]),
-            )
 
     def solve(
         self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None

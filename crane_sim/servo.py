@@ -103,9 +103,18 @@ class ServoEquations:
         self.residual = ca.Function("residual", [z, params], [residual])
         self.diagnostics = ca.Function(
             "diagnostics",
-            [q],
-            [w_block, jac @ ca.solve(twin.mass_matrix, actuation.T)],
+            [q, v, u],
+            [
+                w_block,
+                jac @ ca.solve(twin.mass_matrix, actuation.T),
+                accel_free,
+                twin.output_position,
+                jac @ accel_free + twin.output_bias_acceleration,
+            ],
+            ["q", "v", "u"],
+            ["W", "CMinvBT", "acceleration", "output", "output_acceleration"],
         )
+        """(q, v, u) -> W of (4.2), C M⁻¹ Bᵀ (section 3), v̇ = M⁻¹F, Φ(q), Φ̈ = C v̇ + Ċ v."""
         # static equilibrium at rest with the output at γ: (4.1b)-(4.1d) with v = v' = 0
         rest = ca.vertcat(complement.T @ (-force), jac @ accel_free, twin.output_position - gamma)
         rest = ca.substitute(rest, v, ca.SX.zeros(n))
@@ -115,6 +124,26 @@ class ServoEquations:
         names += [f"acceleration constraint b (4.1c) {a}" for a in OUTPUT_AXES]
         names += [f"servo constraint c (4.1d) {a}" for a in OUTPUT_AXES]
         self.equation_names = tuple(names)
+
+    def evaluate_along(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        """The diagnostics at every sample of a motion (arrays (n, N) in Pinocchio order).
+
+        Returns W (N, 3, 3), CMinvBT (N, 3, n_u), its singular values (N, 3), acceleration (n, N),
+        output (3, N) and output_acceleration (3, N).
+        """
+        count = q.shape[1]
+        out = self.diagnostics.map(count)(q=q, v=v, u=u)
+        n_u = self.n_u
+        w_block = np.array(out["W"]).reshape(3, count, 3).transpose(1, 0, 2)
+        cmb = np.array(out["CMinvBT"]).reshape(3, count, n_u).transpose(1, 0, 2)
+        return {
+            "W": w_block,
+            "CMinvBT": cmb,
+            "singular_values": np.linalg.svd(cmb, compute_uv=False),
+            "acceleration": np.array(out["acceleration"]),
+            "output": np.array(out["output"]),
+            "output_acceleration": np.array(out["output_acceleration"]),
+        }
 
     @cached_property
     def stepper(self) -> NativeStepper | PythonStepper:
@@ -169,10 +198,15 @@ class ServoResult:
 class ServoSolver:
     """Inverse dynamics of a :class:`ServoSystem` along a prescribed output path, by BDF-k (5.1)."""
 
-    def __init__(self, system: ServoSystem, options: ServoOptions | None = None) -> None:
+    def __init__(
+        self,
+        system: ServoSystem,
+        options: ServoOptions | None = None,
+        equations: ServoEquations | None = None,
+    ) -> None:
         self.system = system
         self.options = options or ServoOptions()
-        self.equations = ServoEquations(system)
+        self.equations = equations or ServoEquations(system)
 
     @cached_property
     def newton_weights(self) -> np.ndarray:
@@ -234,7 +268,8 @@ class ServoSolver:
             ]
         )
         residual = np.array(eq.residual(iterate, params)).ravel()
-        w_block, _ = (np.array(x) for x in eq.diagnostics(iterate[: eq.n]))
+        n = eq.n
+        w_block = np.array(eq.diagnostics(iterate[:n], iterate[n : 2 * n], iterate[2 * n :])[0])
         names = self.system.coordinate_names
         pose = ", ".join(f"{names[i]} = {iterate[i]:.4g}" for i in range(eq.n))
         with np.errstate(invalid="ignore"):
