@@ -169,6 +169,13 @@ class ServoEquations:
                 time=0.0,
             )
         q0 = solution[: self.n]
+        w_block = np.array(self.diagnostics(q0, np.zeros(self.n), solution[self.n :])[0])
+        if np.linalg.cond(w_block) > 1e12:
+            raise InfeasibleMotionError(
+                f"the rest state holding the output at {list(map(float, gamma0))} is singular: "
+                f"W of (4.2) has condition number {np.linalg.cond(w_block):.3g}",
+                time=0.0,
+            )
         return np.concatenate([q0, np.zeros(self.n), solution[self.n :]])
 
 

@@ -1,0 +1,180 @@
+"""Servo-constraint DAE (4.1) with BDF-k (5.1) against the closed-form oracle (issue 3).
+
+Note on accuracy: profile (6.2) is C⁴ at its phase joints (t = 0, τ0, τ − τ0, τ), so u̇ jumps there
+and every BDF-k has an O(Δt) error in u for a few steps after a joint. The order k shows away from
+the joints and, everywhere, on a path that is smooth to higher order (``smooth_line_reference``).
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+import pytest
+from conftest import MANEUVERS, PAPER_START, PAPER_TARGET, paper_path, time_grid
+from numpy.polynomial import Polynomial
+
+from crane_sim.errors import SolverError
+from crane_sim.flatness import FlatnessSolver
+from crane_sim.model import CraneModel
+from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver
+
+PHASE_JOINTS = (0.0, 5.0, 15.0)
+
+
+def servo(crane: CraneModel, kind: str, order: int, dt: float, **options):  # noqa: ANN003, ANN201
+    t = time_grid(dt)
+    reference = paper_path(kind).reference(t)
+    result = ServoSolver(crane.system, ServoOptions(order=order, dt=dt, **options)).solve(
+        t, reference[0], reference[2]
+    )
+    return t, reference, result
+
+
+def relative_u_error(result, oracle) -> np.ndarray:  # noqa: ANN001
+    """max over inputs of |u − u_exact| / max|u_exact|, per sample."""
+    scale = np.abs(oracle.u).max(axis=1, keepdims=True)
+    return np.max(np.abs(result.u - oracle.u) / scale, axis=0)
+
+
+def away_from_joints(t: np.ndarray, width: float = 0.5) -> np.ndarray:
+    mask = np.ones(t.size, dtype=bool)
+    for joint in PHASE_JOINTS:
+        mask &= ~((t >= joint) & (t < joint + width))
+    return mask
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("maneuver", sorted(MANEUVERS))
+def test_q_equals_closed_form(crane, flat, maneuver: str, order: int) -> None:  # noqa: ANN001
+    """Section 5: c and b fix q algebraically, so q has no truncation error and no drift."""
+    t, reference, result = servo(crane, MANEUVERS[maneuver], order, 0.01)
+    oracle = flat.solve(t, reference)
+    assert np.abs(crane.to_paper(result.q) - oracle.q).max() < 1e-9
+    assert result.iterations.max() <= 4
+
+
+@pytest.mark.parametrize("maneuver", sorted(MANEUVERS))
+def test_backward_euler_is_first_order_in_u(crane, flat, maneuver: str) -> None:  # noqa: ANN001
+    errors = []
+    for dt in (0.02, 0.01, 0.005):
+        t, reference, result = servo(crane, MANEUVERS[maneuver], 1, dt)
+        errors.append(relative_u_error(result, flat.solve(t, reference)).max())
+    assert errors[1] <= 1e-2
+    for coarse, fine in zip(errors, errors[1:], strict=False):
+        assert 2 / 1.2 <= coarse / fine <= 2 * 1.2
+
+
+@pytest.mark.parametrize("order", [2, 3, 4])
+@pytest.mark.parametrize("maneuver", sorted(MANEUVERS))
+def test_bdf_order_away_from_phase_joints(crane, flat, maneuver: str, order: int) -> None:  # noqa: ANN001
+    errors = []
+    for dt in (0.08, 0.04, 0.02, 0.01):
+        t, reference, result = servo(crane, MANEUVERS[maneuver], order, dt)
+        errors.append(relative_u_error(result, flat.solve(t, reference))[away_from_joints(t)].max())
+    # the Δt = 0.01 error of bdf4 (~1e-8) is at the round-off floor of u: not used for the order
+    sweep = errors[:3] if order == 4 else errors[1:]
+    observed = np.log2(np.array(sweep[:-1]) / np.array(sweep[1:]))
+    assert observed.min() >= order - 0.3
+    if order == 4:
+        assert errors[-1] <= 1e-5
+
+
+def test_max_error_of_high_order_bdf_sits_at_the_c4_joints(crane, flat) -> None:  # noqa: ANN001
+    """The documented limit: at the joints of (6.2) the error is first order for every k."""
+    maxima = []
+    for dt in (0.02, 0.01):
+        t, reference, result = servo(crane, "cylindrical", 4, dt)
+        error = relative_u_error(result, flat.solve(t, reference))
+        worst = t[np.argmax(error)]
+        assert min(abs(worst - j) for j in PHASE_JOINTS) <= 5 * dt
+        maxima.append(error.max())
+    assert maxima[0] / maxima[1] == pytest.approx(2.0, rel=0.2)
+
+
+def smoothstep(p: int) -> Polynomial:
+    """S(x) = x^(p+1) Σ C(p+i, i) C(2p+1, p−i) (−x)^i: rest-to-rest with p vanishing derivatives."""
+    coeffs = np.zeros(2 * p + 2)
+    for i in range(p + 1):
+        coeffs[p + 1 + i] = comb(p + i, i) * comb(2 * p + 1, p - i) * (-1) ** i
+    return Polynomial(coeffs)
+
+
+def smooth_line_reference(t: np.ndarray, duration: float = 20.0, p: int = 9) -> np.ndarray:
+    """γ_d and 4 derivatives along the paper's line with a C⁹ smoothstep (evaluated symmetrically)."""
+    shape = smoothstep(p)
+    x = t / duration
+    low = x <= 0.5
+    start, delta = np.array(PAPER_START), np.array(PAPER_TARGET) - np.array(PAPER_START)
+    out = np.empty((5, 3, t.size))
+    for k in range(5):
+        near = shape.deriv(k)(np.where(low, x, 0.0))
+        far = -((-1) ** k) * shape.deriv(k)(np.where(low, 0.0, 1 - x))
+        value = np.where(low, near, far + (1.0 if k == 0 else 0.0))
+        out[k] = np.outer(delta, value / duration**k) + (start[:, None] if k == 0 else 0.0)
+    return out
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4])
+def test_bdf_order_on_a_smooth_path(crane, flat, order: int) -> None:  # noqa: ANN001
+    errors = []
+    for dt in (0.04, 0.02):
+        t = time_grid(dt)
+        reference = smooth_line_reference(t)
+        result = ServoSolver(crane.system, ServoOptions(order=order, dt=dt)).solve(
+            t, reference[0], reference[2]
+        )
+        errors.append(relative_u_error(result, flat.solve(t, reference)).max())
+    assert np.log2(errors[0] / errors[1]) >= order - 0.3
+
+
+def test_consistent_initial_state_is_rest_with_vertical_rope(crane) -> None:  # noqa: ANN001
+    z0 = ServoEquations(crane.system).rest_state(np.array(PAPER_START))
+    q0 = crane.to_paper(z0[:5])
+    np.testing.assert_allclose(q0, [0.0, 5.0, 5.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(z0[5:10], 0.0)
+    np.testing.assert_allclose(z0[10:], [0.0, 0.0, -98.1], atol=1e-9)
+
+
+def test_control_singularity_rank_is_one(crane) -> None:  # noqa: ANN001
+    """Section 3: rank(C M⁻¹ Bᵀ) = 1 — only the rope tension acts on the load."""
+    t, _, result = servo(crane, "cylindrical", 1, 0.05)
+    along = ServoEquations(crane.system).evaluate_along(result.q, result.v, result.u)
+    sv = along["singular_values"]
+    assert np.all(sv[:, 0] > 0.09)
+    assert np.all(sv[:, 1:] < 1e-12 * sv[:, :1])
+
+
+def test_casadi_vm_fallback_matches_native(crane, monkeypatch) -> None:  # noqa: ANN001
+    t = time_grid(0.01, duration=2.0)
+    path = paper_path("cylindrical")
+    reference = path.reference(t)
+    native = ServoSolver(crane.system, ServoOptions(order=3)).solve(t, reference[0], reference[2])
+    monkeypatch.setenv("CRANE_SIM_NO_COMPILE", "1")
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        vm = ServoSolver(crane.system, ServoOptions(order=3)).solve(t, reference[0], reference[2])
+    assert vm.backend == "casadi-vm" and native.backend == "native"
+    # same algorithm, different LU: round-off (amplified ~Δt⁻² in u) only
+    np.testing.assert_allclose(vm.u, native.u, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(vm.q, native.q, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(vm.iterations, native.iterations)
+
+
+def test_newton_failure_names_time_residual_and_equations(crane) -> None:  # noqa: ANN001
+    with pytest.raises(SolverError) as err:
+        servo(crane, "cylindrical", 1, 0.01, max_iter=1)
+    message = str(err.value)
+    assert "Newton failed at t = 0.01 s" in message
+    assert "residual norm" in message and "(4.1" in message
+    assert err.value.time == pytest.approx(0.01)
+
+
+def test_flatness_oracle_also_solves_a_heavier_crane() -> None:
+    """The solver reads the model, not constants: a 300 kg load still matches its closed form."""
+    from crane_sim.parameters import CraneParameters
+
+    heavy = CraneModel.from_parameters(CraneParameters(load_mass=300.0, winch_inertia=0.3))
+    t, reference, result = servo(heavy, "line", 2, 0.02)
+    oracle = FlatnessSolver(heavy).solve(t, reference)
+    assert np.abs(heavy.to_paper(result.q) - oracle.q).max() < 1e-9
+    np.testing.assert_allclose(result.u[:, 0], [0, 0, -300 * 9.81 * 0.1], atol=1e-9)
