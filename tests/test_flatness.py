@@ -5,26 +5,26 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import MANEUVERS, paper_path, time_grid
+from test_model import load_position_eq_2_7
 
 from crane_sim.errors import InfeasibleMotionError
 from crane_sim.flatness import FlatnessSolver
 from crane_sim.trajectory import make_path
-from test_model import load_position_eq_2_7
 
 
 @pytest.fixture(scope="module", params=sorted(MANEUVERS))
-def solution(request, flat: FlatnessSolver):  # noqa: ANN001, ANN201
+def solution(request, flat: FlatnessSolver):
     t = time_grid(0.01)
     return flat.solve(t, paper_path(MANEUVERS[request.param]).reference(t)), request.param
 
 
-def test_load_follows_the_reference(solution) -> None:  # noqa: ANN001
+def test_load_follows_the_reference(solution) -> None:
     sol, name = solution
     reference = paper_path(MANEUVERS[name]).reference(sol.t)[0]
     np.testing.assert_allclose(load_position_eq_2_7(sol.q), reference, atol=1e-12)
 
 
-def test_unactuated_rnea_rows_vanish(solution) -> None:  # noqa: ANN001
+def test_unactuated_rnea_rows_vanish(solution) -> None:
     """Issue 2: θ1, θ2 rows of RNEA <= 1e-9 relative to m g l."""
     sol, _ = solution
     scale = 100.0 * 9.81 * sol.q[2]
@@ -46,7 +46,7 @@ def test_velocities_and_accelerations_are_exact_derivatives(
     np.testing.assert_allclose(sample[0].ddq, central_ddq, atol=1e-8)
 
 
-def test_rest_holds_the_load(solution) -> None:  # noqa: ANN001
+def test_rest_holds_the_load(solution) -> None:
     """At rest the winch holds m g: u = [0, 0, -m g r_w] at both ends."""
     sol, _ = solution
     for i in (0, -1):

@@ -12,12 +12,14 @@ from crane_sim.system import SystemEvaluator
 
 
 def load_position_eq_2_7(q: np.ndarray) -> np.ndarray:
-    phi, s, l, t1, t2 = q
+    phi, s, length, t1, t2 = q
     return np.array(
         [
-            (s + l * np.sin(t2)) * np.cos(phi) + l * np.cos(t2) * np.sin(t1) * np.sin(phi),
-            (s + l * np.sin(t2)) * np.sin(phi) - l * np.cos(t2) * np.sin(t1) * np.cos(phi),
-            -l * np.cos(t2) * np.cos(t1),
+            (s + length * np.sin(t2)) * np.cos(phi)
+            + length * np.cos(t2) * np.sin(t1) * np.sin(phi),
+            (s + length * np.sin(t2)) * np.sin(phi)
+            - length * np.cos(t2) * np.sin(t1) * np.cos(phi),
+            -length * np.cos(t2) * np.cos(t1),
         ]
     )
 
@@ -112,8 +114,8 @@ def test_bad_parameters_name_the_field(field: str, value: float) -> None:
         CraneParameters(**{field: value})
 
 
-def test_missing_urdf_is_reported(tmp_path) -> None:  # noqa: ANN001
-    with pytest.raises(ParameterError, match="crane.urdf"):
+def test_missing_urdf_is_reported(tmp_path) -> None:
+    with pytest.raises(ParameterError, match=r"crane\.urdf"):
         CraneParameters(urdf=tmp_path / "nope.urdf")
 
 

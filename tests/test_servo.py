@@ -7,6 +7,7 @@ the joints and, everywhere, on a path that is smooth to higher order (``smooth_l
 
 from __future__ import annotations
 
+from itertools import pairwise
 from math import comb
 
 import numpy as np
@@ -22,7 +23,7 @@ from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver
 PHASE_JOINTS = (0.0, 5.0, 15.0)
 
 
-def servo(crane: CraneModel, kind: str, order: int, dt: float, **options):  # noqa: ANN003, ANN201
+def servo(crane: CraneModel, kind: str, order: int, dt: float, **options):
     t = time_grid(dt)
     reference = paper_path(kind).reference(t)
     result = ServoSolver(crane.system, ServoOptions(order=order, dt=dt, **options)).solve(
@@ -31,7 +32,7 @@ def servo(crane: CraneModel, kind: str, order: int, dt: float, **options):  # no
     return t, reference, result
 
 
-def relative_u_error(result, oracle) -> np.ndarray:  # noqa: ANN001
+def relative_u_error(result, oracle) -> np.ndarray:
     """max over inputs of |u − u_exact| / max|u_exact|, per sample."""
     scale = np.abs(oracle.u).max(axis=1, keepdims=True)
     return np.max(np.abs(result.u - oracle.u) / scale, axis=0)
@@ -46,7 +47,7 @@ def away_from_joints(t: np.ndarray, width: float = 0.5) -> np.ndarray:
 
 @pytest.mark.parametrize("order", [1, 2, 3, 4, 5])
 @pytest.mark.parametrize("maneuver", sorted(MANEUVERS))
-def test_q_equals_closed_form(crane, flat, maneuver: str, order: int) -> None:  # noqa: ANN001
+def test_q_equals_closed_form(crane, flat, maneuver: str, order: int) -> None:
     """Section 5: c and b fix q algebraically, so q has no truncation error and no drift."""
     t, reference, result = servo(crane, MANEUVERS[maneuver], order, 0.01)
     oracle = flat.solve(t, reference)
@@ -55,19 +56,19 @@ def test_q_equals_closed_form(crane, flat, maneuver: str, order: int) -> None:  
 
 
 @pytest.mark.parametrize("maneuver", sorted(MANEUVERS))
-def test_backward_euler_is_first_order_in_u(crane, flat, maneuver: str) -> None:  # noqa: ANN001
+def test_backward_euler_is_first_order_in_u(crane, flat, maneuver: str) -> None:
     errors = []
     for dt in (0.02, 0.01, 0.005):
         t, reference, result = servo(crane, MANEUVERS[maneuver], 1, dt)
         errors.append(relative_u_error(result, flat.solve(t, reference)).max())
     assert errors[1] <= 1e-2
-    for coarse, fine in zip(errors, errors[1:], strict=False):
+    for coarse, fine in pairwise(errors):
         assert 2 / 1.2 <= coarse / fine <= 2 * 1.2
 
 
 @pytest.mark.parametrize("order", [2, 3, 4])
 @pytest.mark.parametrize("maneuver", sorted(MANEUVERS))
-def test_bdf_order_away_from_phase_joints(crane, flat, maneuver: str, order: int) -> None:  # noqa: ANN001
+def test_bdf_order_away_from_phase_joints(crane, flat, maneuver: str, order: int) -> None:
     errors = []
     for dt in (0.08, 0.04, 0.02, 0.01):
         t, reference, result = servo(crane, MANEUVERS[maneuver], order, dt)
@@ -80,7 +81,7 @@ def test_bdf_order_away_from_phase_joints(crane, flat, maneuver: str, order: int
         assert errors[-1] <= 1e-5
 
 
-def test_max_error_of_high_order_bdf_sits_at_the_c4_joints(crane, flat) -> None:  # noqa: ANN001
+def test_max_error_of_high_order_bdf_sits_at_the_c4_joints(crane, flat) -> None:
     """The documented limit: at the joints of (6.2) the error is first order for every k."""
     maxima = []
     for dt in (0.02, 0.01):
@@ -116,7 +117,7 @@ def smooth_line_reference(t: np.ndarray, duration: float = 20.0, p: int = 9) -> 
 
 
 @pytest.mark.parametrize("order", [1, 2, 3, 4])
-def test_bdf_order_on_a_smooth_path(crane, flat, order: int) -> None:  # noqa: ANN001
+def test_bdf_order_on_a_smooth_path(crane, flat, order: int) -> None:
     errors = []
     for dt in (0.04, 0.02):
         t = time_grid(dt)
@@ -128,7 +129,7 @@ def test_bdf_order_on_a_smooth_path(crane, flat, order: int) -> None:  # noqa: A
     assert np.log2(errors[0] / errors[1]) >= order - 0.3
 
 
-def test_consistent_initial_state_is_rest_with_vertical_rope(crane) -> None:  # noqa: ANN001
+def test_consistent_initial_state_is_rest_with_vertical_rope(crane) -> None:
     z0 = ServoEquations(crane.system).rest_state(np.array(PAPER_START))
     q0 = crane.to_paper(z0[:5])
     np.testing.assert_allclose(q0, [0.0, 5.0, 5.0, 0.0, 0.0], atol=1e-12)
@@ -136,16 +137,16 @@ def test_consistent_initial_state_is_rest_with_vertical_rope(crane) -> None:  # 
     np.testing.assert_allclose(z0[10:], [0.0, 0.0, -98.1], atol=1e-9)
 
 
-def test_control_singularity_rank_is_one(crane) -> None:  # noqa: ANN001
+def test_control_singularity_rank_is_one(crane) -> None:
     """Section 3: rank(C M⁻¹ Bᵀ) = 1 — only the rope tension acts on the load."""
-    t, _, result = servo(crane, "cylindrical", 1, 0.05)
+    _, _, result = servo(crane, "cylindrical", 1, 0.05)
     along = ServoEquations(crane.system).evaluate_along(result.q, result.v, result.u)
     sv = along["singular_values"]
     assert np.all(sv[:, 0] > 0.09)
     assert np.all(sv[:, 1:] < 1e-12 * sv[:, :1])
 
 
-def test_casadi_vm_fallback_matches_native(crane, monkeypatch) -> None:  # noqa: ANN001
+def test_casadi_vm_fallback_matches_native(crane, monkeypatch) -> None:
     t = time_grid(0.01, duration=2.0)
     path = paper_path("cylindrical")
     reference = path.reference(t)
@@ -160,7 +161,7 @@ def test_casadi_vm_fallback_matches_native(crane, monkeypatch) -> None:  # noqa:
     np.testing.assert_array_equal(vm.iterations, native.iterations)
 
 
-def test_newton_failure_names_time_residual_and_equations(crane) -> None:  # noqa: ANN001
+def test_newton_failure_names_time_residual_and_equations(crane) -> None:
     with pytest.raises(SolverError) as err:
         servo(crane, "cylindrical", 1, 0.01, max_iter=1)
     message = str(err.value)
