@@ -59,13 +59,29 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
     return np.arange(steps + 1) * (duration / steps)
 
 
+def reference_path(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The time grid and γ_d with its derivatives (5, 3, N) of the scenario's load path."""
+    spec = scenario.trajectory
+    path = make_path(spec.kind, spec.start, spec.target, spec.duration, spec.accel_time)
+    t = time_grid(spec.duration, scenario.solver.dt)
+    return t, path.reference(t)
+
+
+def preflight(scenario: Scenario, crane: CraneModel | None = None) -> None:
+    """Can the crane follow the path at all? The closed form answers exactly and fast.
+
+    Raises InfeasibleMotionError naming the first time of a slack rope, a load above the girder
+    or a coordinate outside its joint limits, before any DAE solver can diverge on such a path.
+    """
+    crane = crane or CraneModel.from_parameters(scenario.crane)
+    FlatnessSolver(crane).motion(*reference_path(scenario))
+
+
 def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> InverseSolution:
     """Feedforward q, u along the scenario's path by its solver method ("flat" or "bdf1".."bdf5")."""
     crane = crane or CraneModel.from_parameters(scenario.crane)
-    spec, solver_spec = scenario.trajectory, scenario.solver
-    path = make_path(spec.kind, spec.start, spec.target, spec.duration, spec.accel_time)
-    t = time_grid(spec.duration, solver_spec.dt)
-    reference = path.reference(t)
+    solver_spec = scenario.solver
+    t, reference = reference_path(scenario)
     equations = ServoEquations(crane.system)
     start = time.perf_counter()
     if solver_spec.method == "flat":
@@ -75,6 +91,7 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
             "max_unactuated_residual": float(np.abs(flat.unactuated_residual).max()),
         }
     else:
+        preflight(scenario, crane)
         options = ServoOptions(
             order=solver_spec.bdf_order, dt=solver_spec.dt, tol=solver_spec.tol,
             max_iter=solver_spec.max_iter,

@@ -1,0 +1,557 @@
+"""Command line interface: ``crane-sim run | validate | list`` (DESIGN.md, "Contracts").
+
+``main(argv)`` returns the exit code instead of exiting, so tests can call it in-process:
+
+- 0: success;
+- 1: the motion is infeasible or the solver failed (:class:`InfeasibleMotionError`,
+  :class:`SolverError`, any other :class:`CraneSimError`);
+- 2: bad input: a scenario mistake (:class:`ScenarioError`), a bad command line or an output
+  folder that must not be overwritten;
+- 130: interrupted (Ctrl-C).
+
+Every :class:`CraneSimError` is printed as one ``error: <message>`` line on stderr, without a
+traceback; any other exception is a bug and propagates with its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import functools
+import re
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TextIO
+
+import crane_sim
+from crane_sim.errors import CraneSimError, ScenarioError
+from crane_sim.scenario import SOLVER_METHODS, Scenario, load_scenario
+
+if TYPE_CHECKING:
+    from crane_sim.results import Results
+
+__all__ = ["SCENARIOS_DIR", "build_parser", "main", "resolve_scenario"]
+
+PROG = "crane-sim"
+
+SCENARIOS_DIR = Path(crane_sim.__file__).resolve().parent.parent / "scenarios"
+"""The shipped scenarios (``scenarios/<name>.toml`` of the repository)."""
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+RUN_FILES = frozenset({"trajectory.csv", "summary.json", "figures", "recording.rrd"})
+"""What a run folder holds; only such a folder may be replaced by a new run."""
+
+METHOD_NAMES = {
+    "flat": "closed form (differential flatness)",
+    "bdf1": "backward Euler, scheme (5.1)",
+    **{f"bdf{k}": f"BDF-{k}" for k in range(2, 6)},
+}
+
+
+class OutputFolderError(CraneSimError):
+    """The output folder cannot be used (it is a file, or holds something that is not a run)."""
+
+
+# --------------------------------------------------------------------------------------------------
+# parser
+# --------------------------------------------------------------------------------------------------
+
+DESCRIPTION = """\
+Inverse dynamics of an underactuated rotary (tower) crane whose load must follow a prescribed
+path (Blajer & Kołodziejczyk, servo constraints). A scenario TOML file describes the crane, the
+load path, the solver and, optionally, the control loop; 'run' computes the crane motion q(t) and
+the inputs u = [M_b, F, M_w] (bridge torque, trolley force, winch torque) that make the load
+follow the path, and writes them with figures and a Rerun recording to an output folder."""
+
+EPILOG = """\
+examples:
+  crane-sim run scenarios/maneuver1_cylindrical.toml
+      paper maneuver 1 -> runs/maneuver1_cylindrical/{trajectory.csv, summary.json,
+      figures/*.png, recording.rrd}
+  crane-sim run maneuver2_line --method bdf4 --out runs/m2
+      a shipped scenario by name, solved by BDF-4, written to runs/m2
+  crane-sim run my.toml --dt 0.005 --no-figures --no-rerun
+      only trajectory.csv and summary.json, with a time step of 5 ms
+  crane-sim validate my.toml
+      check a scenario file without running it
+  crane-sim list
+      the shipped scenarios
+  rerun runs/maneuver1_cylindrical/recording.rrd
+      open a recording in the Rerun viewer (or pass --spawn to 'run')
+
+SCENARIO is a path to a .toml file or the name of a shipped scenario (see 'crane-sim list').
+Units are SI throughout (m, s, kg, N, N·m). Exit codes: 0 success, 1 infeasible motion or solver
+failure, 2 bad input (scenario, command line, output folder), 130 interrupted."""
+
+RUN_DESCRIPTION = """\
+Solve the inverse dynamics of a scenario and write to DIR:
+  trajectory.csv  one row per time step: crane coordinates and velocities, inputs M_b [N·m],
+                  F [N], M_w [N·m], load position and its reference [m], rope tension [N]
+  summary.json    the scenario, solver statistics, wall times, error maxima
+  figures/*.png   plots of the run (skip with --no-figures)
+  recording.rrd   a Rerun recording for 3D playback (skip with --no-rerun)
+The folder is written all or nothing: a failed run leaves no folder behind, and an earlier run
+folder at DIR is replaced only when the new run succeeded."""
+
+VALIDATE_DESCRIPTION = """\
+Load and validate a scenario without running it: every key and value, the load path (start and
+target below the girder plane, clear of the tower axis) and that the time step divides the
+duration into whole steps, and that the crane can follow the path (the closed form checks rope
+tension, the reach of trolley and rope and the joint limits). Prints 'OK: <name> — <description>'
+and the trajectory and solver settings."""
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds > 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``crane-sim`` argument parser with its three subcommands."""
+    formatter = argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(
+        prog=PROG, description=DESCRIPTION, epilog=EPILOG, formatter_class=formatter
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    scenario_help = "scenario: a .toml file, or the name of a shipped one (see 'crane-sim list')"
+
+    run = commands.add_parser(
+        "run",
+        help="solve a scenario and write its results to a folder",
+        description=RUN_DESCRIPTION,
+        epilog=(
+            "examples:\n"
+            "  crane-sim run scenarios/maneuver1_cylindrical.toml\n"
+            "  crane-sim run maneuver2_line --method bdf4 --out runs/m2\n"
+            "  rerun runs/m2/recording.rrd        # open the recording"
+        ),
+        formatter_class=formatter,
+    )
+    run.add_argument("scenario", metavar="SCENARIO", help=scenario_help)
+    run.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        help="output folder (default: runs/<scenario name> in the current directory); "
+        "an existing run folder there is replaced, any other existing content is refused",
+    )
+    run.add_argument(
+        "--dt",
+        metavar="DT",
+        type=_positive_seconds,
+        help="time step Δt in seconds, overriding [solver] dt (must divide the duration into "
+        "whole steps and be <= duration / 10; the paper uses 0.01)",
+    )
+    run.add_argument(
+        "--method",
+        choices=SOLVER_METHODS,
+        help="solver, overriding [solver] method: flat = closed form (differential flatness), "
+        "bdf1 = backward Euler (the paper's scheme 5.1), bdf2..bdf5 = BDF of that order",
+    )
+    run.add_argument(
+        "--no-rerun",
+        action="store_true",
+        help="do not write the Rerun recording DIR/recording.rrd",
+    )
+    run.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="do not write the figures DIR/figures/*.png",
+    )
+    run.add_argument(
+        "--spawn",
+        action="store_true",
+        help="also open the recording in a Rerun viewer (spawns one); not with --no-rerun",
+    )
+    run.add_argument(
+        "--quiet",
+        "-q",
+        action="store_true",
+        help="no progress bar and no report: print only the output folder",
+    )
+    run.set_defaults(handler=_cmd_run)
+
+    validate = commands.add_parser(
+        "validate",
+        help="check a scenario file without running it",
+        description=VALIDATE_DESCRIPTION,
+        epilog="example:\n  crane-sim validate my.toml",
+        formatter_class=formatter,
+    )
+    validate.add_argument("scenario", metavar="SCENARIO", help=scenario_help)
+    validate.set_defaults(handler=_cmd_validate)
+
+    listing = commands.add_parser(
+        "list",
+        help="list the shipped scenarios",
+        description=f"List the shipped scenarios ({SCENARIOS_DIR}): name and description.",
+        epilog="example:\n  crane-sim list\n  crane-sim run maneuver1_cylindrical",
+        formatter_class=formatter,
+    )
+    listing.set_defaults(handler=_cmd_list)
+    return parser
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("crane_sim")
+    except Exception:  # not installed as a distribution
+        return "unknown"
+
+
+# --------------------------------------------------------------------------------------------------
+# scenario lookup
+# --------------------------------------------------------------------------------------------------
+
+
+def shipped_scenarios() -> list[Path]:
+    """The shipped scenario files, sorted by name."""
+    return sorted(SCENARIOS_DIR.glob("*.toml")) if SCENARIOS_DIR.is_dir() else []
+
+
+def resolve_scenario(spec: str) -> Path:
+    """The scenario file for ``spec``: an existing path, else a shipped scenario of that name.
+
+    Raises:
+        ScenarioError: neither a file nor a shipped scenario; the message lists the shipped ones.
+    """
+    path = Path(spec).expanduser()
+    if path.exists():
+        return path
+    if path.name == spec:  # a bare name (no folder part) may be a shipped scenario
+        shipped = SCENARIOS_DIR / f"{spec.removesuffix('.toml')}.toml"
+        if shipped.is_file():
+            return shipped
+        names = ", ".join(p.stem for p in shipped_scenarios()) or "none"
+        raise ScenarioError(
+            f"scenario file not found: {spec} (nor is it a shipped scenario; shipped: {names})"
+        )
+    raise ScenarioError(f"scenario file not found: {spec}")
+
+
+def _load(args: argparse.Namespace) -> Scenario:
+    args.source = resolve_scenario(args.scenario)
+    return load_scenario(args.source)
+
+
+# --------------------------------------------------------------------------------------------------
+# commands
+# --------------------------------------------------------------------------------------------------
+
+
+def _cmd_list(args: argparse.Namespace, out: TextIO) -> int:
+    rows: list[tuple[str, str]] = []
+    for path in shipped_scenarios():
+        try:
+            rows.append((path.stem, load_scenario(path).description))
+        except ScenarioError as exc:
+            rows.append((path.stem, f"(invalid: {exc})"))
+    if not rows:
+        print(f"no shipped scenarios found in {SCENARIOS_DIR}", file=out)
+        return EXIT_OK
+    width = max(len(name) for name, _ in rows)
+    for name, description in rows:
+        print(f"{name:<{width}}  {description}".rstrip(), file=out)
+    return EXIT_OK
+
+
+def _cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
+    from crane_sim.runner import preflight
+
+    scenario = _load(args)
+    _check_time_grid(scenario)
+    preflight(scenario)
+    description = f" — {scenario.description}" if scenario.description else ""
+    print(f"OK: {scenario.name}{description}", file=out)
+    print(_trajectory_line(scenario), file=out)
+    print(_solver_line(scenario), file=out)
+    if scenario.control is not None:
+        alpha, beta, gamma = scenario.control.gains
+        print(
+            f"control: {scenario.control.mode}, α = {alpha:g} 1/s, β = {beta:g} 1/s², "
+            f"γ = {gamma:g} 1/s³",
+            file=out,
+        )
+    return EXIT_OK
+
+
+def _check_time_grid(scenario: Scenario) -> None:
+    from crane_sim.runner import time_grid
+
+    time_grid(scenario.trajectory.duration, scenario.solver.dt)
+
+
+def _trajectory_line(scenario: Scenario) -> str:
+    tr = scenario.trajectory
+
+    def point(p: Sequence[float]) -> str:
+        return "[" + ", ".join(f"{c:g}" for c in p) + "]"
+
+    return (
+        f"trajectory: {tr.kind} from {point(tr.start)} to {point(tr.target)} m in "
+        f"{tr.duration:g} s (acceleration time {tr.accel_time:g} s)"
+    )
+
+
+def _solver_line(scenario: Scenario) -> str:
+    solver, duration = scenario.solver, scenario.trajectory.duration
+    steps = round(duration / solver.dt)
+    line = (
+        f"solver: {solver.method} ({METHOD_NAMES.get(solver.method, solver.method)}), "
+        f"dt = {solver.dt:g} s, {steps} steps over {duration:g} s"
+    )
+    if solver.method != "flat":
+        line += f", Newton tol = {solver.tol:g}, max_iter = {solver.max_iter}"
+    return line
+
+
+def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
+    source = args.source = resolve_scenario(args.scenario)
+    scenario = load_scenario(source)
+    try:
+        scenario = scenario.with_overrides(dt=args.dt, method=args.method)
+        _check_time_grid(scenario)
+    except ScenarioError as exc:
+        given = " ".join(
+            f"--{name} {value}"
+            for name, value in (("dt", args.dt), ("method", args.method))
+            if value is not None
+        )
+        if not given:
+            raise
+        raise ScenarioError(f"{source}: with {given}: {exc}") from exc
+    folder = args.out if args.out is not None else Path("runs") / _folder_name(scenario.name)
+    _check_output_folder(folder)
+    writers = _writers(args)  # import figures/recording before solving: fail fast, write nothing
+
+    from tqdm import tqdm
+
+    from crane_sim.runner import run
+
+    stages = ["solve", *(name for name, _ in writers), "save"]
+    bar = tqdm(
+        total=len(stages),
+        desc="solve",
+        unit="stage",
+        delay=1.0,
+        leave=not sys.stderr.isatty(),  # a terminal: clear the bar; a log: keep its last line
+        file=sys.stderr,
+        disable=args.quiet,
+        bar_format="{desc:<10} {bar} {n_fmt}/{total_fmt} [{elapsed}]",
+    )
+    with bar:
+        start = time.perf_counter()
+        results = run(scenario)
+        solve_time = time.perf_counter() - start
+        bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
+        bar.update()
+
+        def staged(k: int, writer: Callable[[Results, Path], None]) -> Callable[..., None]:
+            def call(results: Results, staging: Path) -> None:
+                writer(results, staging)
+                bar.set_description_str(stages[k + 2], refresh=False)
+                bar.update()
+
+            return call
+
+        start = time.perf_counter()
+        results.write(folder, writers=[staged(k, w) for k, (_, w) in enumerate(writers)])
+        bar.set_description_str("done", refresh=False)
+        write_time = time.perf_counter() - start
+        bar.update()
+
+    if args.quiet:
+        print(folder, file=out)
+    else:
+        _report(out, scenario, results, folder, solve_time, write_time)
+        if any(name == "recording" for name, _ in writers):
+            from crane_sim.viz import open_hint
+
+            print(f"open the recording with: {open_hint(folder / 'recording.rrd')}", file=out)
+    if args.spawn:
+        _spawn_viewer(folder / "recording.rrd")
+    return EXIT_OK
+
+
+def _spawn_viewer(path: Path) -> None:
+    """Open the written recording in a detached Rerun viewer (or say how to, without a display)."""
+    from crane_sim import viz
+
+    opener = getattr(viz, "open_viewer", None) or viz._open_viewer
+    opener(path)
+
+
+def _folder_name(name: str) -> str:
+    """A scenario name made safe as a single folder name."""
+    safe = re.sub(r"[^\w.+-]+", "_", name.strip()).strip("._")
+    return safe or "scenario"
+
+
+def _check_output_folder(folder: Path) -> None:
+    """Refuse to let a run replace anything but an earlier run folder (or the current folder)."""
+    if not folder.exists():
+        if folder.parent.exists() and not folder.parent.is_dir():
+            raise OutputFolderError(f"--out {folder}: {folder.parent} is a file, not a folder")
+        return
+    if not folder.is_dir():
+        raise OutputFolderError(f"--out {folder}: a file of that name exists; choose another DIR")
+    resolved, cwd = folder.resolve(), Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents:
+        raise OutputFolderError(
+            f"--out {folder}: refusing to replace the current folder or one that contains it"
+        )
+    entries = {p.name for p in folder.iterdir()}
+    if entries and ("summary.json" not in entries or not entries <= RUN_FILES):
+        others = ", ".join(sorted(entries - RUN_FILES)) or "no summary.json"
+        raise OutputFolderError(
+            f"--out {folder}: the folder exists and is not a crane-sim run folder ({others}); "
+            "a run replaces its output folder, so choose another DIR or empty this one"
+        )
+
+
+def _writers(args: argparse.Namespace) -> list[tuple[str, Callable[[Results, Path], None]]]:
+    writers: list[tuple[str, Callable[[Results, Path], None]]] = []
+    if not args.no_figures:
+        write_figures = _import_writer("crane_sim.plots", "write_figures", "--no-figures")
+        writers.append(("figures", write_figures))
+    if not args.no_rerun:
+        write_recording = _import_writer("crane_sim.viz", "write_recording", "--no-rerun")
+        # spawn=False here: the writer runs in Results.write's staging folder, which is renamed
+        # into place afterwards, so a viewer started now would be pointed at a vanishing path.
+        # --spawn opens the final DIR/recording.rrd once the folder is in place (_cmd_run).
+        writers.append(("recording", functools.partial(write_recording, spawn=False)))
+    return writers
+
+
+def _import_writer(module: str, name: str, flag: str) -> Any:
+    import importlib
+
+    try:
+        return getattr(importlib.import_module(module), name)
+    except ImportError as exc:
+        raise CraneSimError(
+            f"cannot write {'figures' if flag == '--no-figures' else 'the recording'}: "
+            f"{module}.{name} is not importable ({exc}); pass {flag} to skip it"
+        ) from exc
+
+
+def _size(n: int) -> str:
+    if n < 1024:
+        return f"{n} B"
+    for unit in ("KiB", "MiB", "GiB"):
+        n /= 1024
+        if n < 1024 or unit == "GiB":
+            return f"{n:.1f} {unit}"
+    raise AssertionError  # unreachable
+
+
+def _report(
+    out: TextIO,
+    scenario: Scenario,
+    results: Results,
+    folder: Path,
+    solve_time: float,
+    write_time: float,
+) -> None:
+    summary = results.summary
+    solver = summary.get("solver", {})
+    steps = solver.get("steps", len(results.t) - 1)
+    method = solver.get("method", scenario.solver.method)
+    description = f" — {scenario.description}" if scenario.description else ""
+    print(f"{scenario.name}{description}", file=out)
+    print(f"output folder: {folder}", file=out)
+    files = sorted(p for p in folder.rglob("*") if p.is_file())
+    width = max((len(str(p.relative_to(folder))) for p in files), default=0)
+    for path in files:
+        print(
+            f"  {path.relative_to(folder)!s:<{width}}  {_size(path.stat().st_size):>10}", file=out
+        )
+    print(
+        f"run {solve_time:.2f} s ({method}, {steps} steps of {scenario.solver.dt:g} s), "
+        f"write {write_time:.2f} s",
+        file=out,
+    )
+    rows: list[tuple[str, str]] = []
+    inputs = summary.get("inputs", {})
+    if "peak_abs_M_b" in inputs:
+        rows.append(("peak |M_b|", f"{inputs['peak_abs_M_b']:.4g} N·m"))
+    if "peak_abs_F" in inputs:
+        rows.append(("peak |F|", f"{inputs['peak_abs_F']:.4g} N"))
+    if "M_w_min" in inputs and "M_w_max" in inputs:
+        rows.append(("M_w range", f"{inputs['M_w_min']:.4g} .. {inputs['M_w_max']:.4g} N·m"))
+    tension = summary.get("tension", {})
+    if "min_N" in tension and "max_N" in tension:
+        rows.append(("rope tension", f"{tension['min_N']:.4g} .. {tension['max_N']:.4g} N"))
+    violation = summary.get("errors", {}).get("max_constraint_violation_m")
+    if violation is not None:
+        rows.append(("max constraint violation", f"{violation:.3g} m"))
+    if "newton_iterations_mean" in solver and "newton_iterations_max" in solver:
+        rows.append(
+            (
+                "Newton iterations",
+                f"mean {solver['newton_iterations_mean']:.2f}, "
+                f"max {solver['newton_iterations_max']}",
+            )
+        )
+    width = max((len(label) for label, _ in rows), default=0)
+    for label, value in rows:
+        print(f"  {label:<{width}}  {value}", file=out)
+
+
+# --------------------------------------------------------------------------------------------------
+# entry point
+# --------------------------------------------------------------------------------------------------
+
+
+def _tolerant(stream: TextIO) -> None:
+    """Let a non-UTF-8 console print '—', 'Δ', 'N·m' as replacements instead of crashing."""
+    encoding = (getattr(stream, "encoding", None) or "").lower().replace("-", "")
+    reconfigure = getattr(stream, "reconfigure", None)
+    if encoding != "utf8" and reconfigure is not None:
+        with contextlib.suppress(ValueError, OSError):  # a stream that cannot be reconfigured
+            reconfigure(errors="replace")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``crane-sim`` command line with ``argv`` (default: sys.argv[1:]); the exit code."""
+    _tolerant(sys.stdout)
+    _tolerant(sys.stderr)
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command == "run" and args.spawn and args.no_rerun:
+            parser.error("--spawn opens the recording, so it cannot be combined with --no-rerun")
+    except SystemExit as exc:  # --help, --version or a usage error (argparse printed it)
+        return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    try:
+        return args.handler(args, sys.stdout)
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    except CraneSimError as exc:
+        print(f"error: {_message(exc, getattr(args, 'source', None))}", file=sys.stderr)
+        bad_input = isinstance(exc, ScenarioError | OutputFolderError)
+        return EXIT_BAD_INPUT if bad_input else EXIT_FAILED
+
+
+def _message(exc: CraneSimError, source: Path | None) -> str:
+    """The error message, starting with the scenario file when it does not already."""
+    message = str(exc)
+    if source is None or isinstance(exc, OutputFolderError) or message.startswith(str(source)):
+        return message
+    return f"{source}: {message}"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

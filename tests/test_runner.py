@@ -1,0 +1,71 @@
+"""run(scenario): contract columns, summary figures and the feasibility pre-flight for DAE methods."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crane_sim.errors import InfeasibleMotionError, ScenarioError
+from crane_sim.results import TRAJECTORY_COLUMNS
+from crane_sim.runner import run
+from crane_sim.scenario import load_scenario, parse_scenario
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def scenario_with(trajectory: dict, method: str):
+    return parse_scenario(
+        {"trajectory": trajectory, "solver": {"method": method}}, base_dir=SCENARIOS, name="case"
+    )
+
+
+def test_maneuver1_bdf1_summary_matches_the_closed_form() -> None:
+    scenario = load_scenario(SCENARIOS / "maneuver1_cylindrical.toml")
+    exact = run(scenario.with_overrides(method="flat"))
+    euler = run(scenario)
+    assert list(euler.columns)[: len(TRAJECTORY_COLUMNS)] == list(TRAJECTORY_COLUMNS)
+    assert euler.t.size == 2001
+    for name in ("phi", "s", "l", "theta1", "theta2"):
+        np.testing.assert_allclose(euler[name], exact[name], atol=1e-9)
+    # backward Euler's u error: 0.4 % of the peak M_b (DESIGN.md: 0.76 of 187 N m)
+    error = np.abs(euler["M_b"] - exact["M_b"]).max()
+    assert 0.5 < error < 1.0
+    summary = euler.summary
+    assert summary["solver"]["newton_iterations_max"] <= 4
+    assert summary["errors"]["max_constraint_violation_m"] < 1e-12
+    assert summary["control_singularity"]["rank_max"] == 1
+    # tension: rope carries m g at rest, λ̄3 of (2.10) equals m |γ̈ + g ẑ| of the closed form
+    np.testing.assert_allclose(euler["tension"], exact["tension"], rtol=1e-9)
+    assert euler["tension"][0] == pytest.approx(981.0)
+    vertical = euler.extra["reactions"][1]
+    assert vertical[0] == pytest.approx(10 * 9.81 + 981.0)  # trolley carries itself and the rope
+
+
+@pytest.mark.parametrize("method", ["bdf1", "bdf4"])
+def test_slack_rope_is_reported_before_newton_diverges(method: str) -> None:
+    short_drop = {"kind": "line", "start": [5, 0, -2], "target": [5, 0, -7.5], "duration": 1.2,
+                  "accel_time": 0.6}  # fmt: skip
+    with pytest.raises(InfeasibleMotionError, match=r"slack rope at t = 0\.1\d s"):
+        run(scenario_with(short_drop, method))
+
+
+@pytest.mark.parametrize("method", ["flat", "bdf2"])
+def test_target_beyond_the_girder_is_out_of_reach(method: str) -> None:
+    far = {"kind": "line", "start": [5, 0, -5], "target": [11, 0, -5]}
+    with pytest.raises(InfeasibleMotionError, match=r"out of reach at t = .* s = "):
+        run(scenario_with(far, method))
+
+
+def test_swing_beyond_the_limit_is_reported() -> None:
+    """A fast sideways move needs θ beyond ±1.5 rad (the θ2 = ±90° singularity is excluded)."""
+    fast = {"kind": "line", "start": [9.5, 0, -0.4], "target": [6.5, 0, -0.4], "duration": 0.4,
+            "accel_time": 0.2}  # fmt: skip
+    with pytest.raises(InfeasibleMotionError, match=r"theta2 = .* outside its joint limits"):
+        run(scenario_with(fast, "bdf1"))
+
+
+def test_closed_loop_is_refused_clearly() -> None:
+    with pytest.raises(ScenarioError, match=r"control\.mode = 'hybrid'"):
+        run(load_scenario(SCENARIOS / "perturbed_offset_damping.toml"))
