@@ -73,6 +73,35 @@ class NativeStepper:
         self._run = run
         self.n, self.n_z, self.n_ref = n, n_z, n_ref
 
+    def raw_call(
+        self,
+        order: int,
+        dt: float,
+        alpha: np.ndarray,
+        weight: np.ndarray,
+        tol: float,
+        max_iter: int,
+        buffers: dict[str, np.ndarray],
+        iterations: np.ndarray,
+        residual: np.ndarray,
+        status: np.ndarray,
+    ):
+        """A one-step call with every pointer bound once (see :class:`PreparedStep`)."""
+        run = ctypes.CFUNCTYPE(ctypes.c_int, *([ctypes.c_int] * 5), ctypes.c_double,
+                               ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double,
+                               ctypes.c_int, *([ctypes.c_void_p] * 7))(("servo_bdf_run", self._lib))  # fmt: skip
+        fixed = (self.n, self.n_z, self.n_ref, 1, order, dt, alpha.ctypes.data,
+                 buffers["ref"].ctypes.data, weight.ctypes.data, tol, max_iter)  # fmt: skip
+        tail = (buffers["z"].ctypes.data, buffers["q_hist"].ctypes.data,
+                buffers["v_hist"].ctypes.data, iterations.ctypes.data, residual.ctypes.data,
+                status.ctypes.data)  # fmt: skip
+        before = buffers["z_before"].ctypes.data
+
+        def call(use_before: bool) -> int:
+            return run(*fixed, before if use_before else None, *tail)
+
+        return call
+
     def run(
         self,
         alpha: tuple[float, ...],
@@ -98,6 +127,51 @@ class NativeStepper:
             iterations, residual, status,
         )  # fmt: skip
         return StepOutcome(failed, int(status[failed]) if failed >= 0 else 0, iterations, residual)
+
+
+class PreparedStep:
+    """One stepper call on fixed buffers, for a controller that advances one step at a time.
+
+    The arrays (owned by the caller, updated in place) are converted to C pointers once, so a
+    call costs the Newton iterations plus a few microseconds. ``z`` has two rows: the current
+    state and the next one; ``z_before`` the state before the current one (the predictor).
+    """
+
+    def __init__(
+        self,
+        stepper: NativeStepper | PythonStepper,
+        alpha: tuple[float, ...],
+        dt: float,
+        weight: np.ndarray,
+        tol: float,
+        max_iter: int,
+        buffers: dict[str, np.ndarray],
+    ) -> None:
+        self._stepper, self._alpha, self._dt = stepper, alpha, dt
+        self._weight, self._tol, self._max_iter = weight, tol, max_iter
+        self.buffers = buffers
+        self.iterations = np.zeros(1, dtype=np.int32)
+        self.residual_norm = np.zeros(1)
+        self.status = np.zeros(1, dtype=np.int32)
+        self._alpha_array = np.asarray(alpha, dtype=float)
+        if isinstance(stepper, NativeStepper):
+            self._call = stepper.raw_call(
+                len(alpha) - 1, dt, self._alpha_array, weight, tol, max_iter, buffers,
+                self.iterations, self.residual_norm, self.status,
+            )  # fmt: skip
+
+    def __call__(self, use_before: bool) -> StepOutcome:
+        """Advance z[0] -> z[1]; the outcome's failed_step is 0 on failure, −1 on success."""
+        b = self.buffers
+        if isinstance(self._stepper, NativeStepper):
+            failed = self._call(use_before)
+            status = int(self.status[0])
+            return StepOutcome(failed, status, self.iterations, self.residual_norm)
+        before = b["z_before"] if use_before else None
+        return self._stepper.run(
+            self._alpha, self._dt, b["ref"], self._weight, self._tol, self._max_iter, before,
+            b["z"], b["q_hist"], b["v_hist"],
+        )  # fmt: skip
 
 
 class PythonStepper:

@@ -6,19 +6,28 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from crane_sim.control import ClosedLoopError, ClosedLoopResult, Gains, HybridController, simulate
 from crane_sim.errors import ScenarioError
 from crane_sim.feasibility import check_motion
 from crane_sim.flatness import FlatnessSolver
 from crane_sim.model import CraneModel
+from crane_sim.plant import Plant
 from crane_sim.reactions import constraint_reactions
-from crane_sim.results import INPUT_COLUMNS, LOAD_COLUMNS, STATE_COLUMNS, Results
-from crane_sim.scenario import Scenario
+from crane_sim.results import (
+    CLOSED_LOOP_COLUMNS,
+    INPUT_COLUMNS,
+    LOAD_COLUMNS,
+    STATE_COLUMNS,
+    Results,
+)
+from crane_sim.scenario import PlantSpec, Scenario
 from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver
+from crane_sim.system import SystemEvaluator
 from crane_sim.trajectory import make_path
 
 SINGULAR_VALUE_RANK_TOL = 1e-9
@@ -148,20 +157,116 @@ def _summary(scenario: Scenario, sol: InverseSolution, wall: float) -> dict[str,
     }
 
 
-def run(scenario: Scenario) -> Results:
-    """Run a scenario and return its :class:`Results` (trajectory columns and summary)."""
-    if scenario.closed_loop:
-        raise ScenarioError(
-            "control.mode = 'hybrid' (closed loop, section 5.2) is not available in this version; "
-            "allowed: 'open_loop'"
-        )
-    start = time.perf_counter()
-    sol = solve_inverse(scenario)
+def _open_loop_results(scenario: Scenario, sol: InverseSolution, wall: float) -> Results:
     columns: dict[str, np.ndarray] = {"t": sol.t}
     columns.update(zip(STATE_COLUMNS, np.vstack([sol.q, sol.dq]), strict=True))
     columns.update(zip(INPUT_COLUMNS, sol.u, strict=True))
     load_rows = np.vstack([sol.load, sol.reference[0], sol.reactions[2:3]])
     columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
-    wall = time.perf_counter() - start
     extra = {"reference": sol.reference, "ddq": sol.ddq, "reactions": sol.reactions}
     return Results(columns=columns, summary=_summary(scenario, sol, wall), extra=extra)
+
+
+def plant_crane(scenario: Scenario) -> CraneModel:
+    """The real crane of a scenario: [crane] data with [plant]'s damping."""
+    plant = scenario.plant or PlantSpec()
+    bridge, trolley, winch = plant.damping(scenario.crane)
+    params = replace(
+        scenario.crane, bridge_damping=bridge, trolley_damping=trolley, winch_damping=winch
+    )
+    return CraneModel.from_parameters(params)
+
+
+def _plant_reactions(crane: CraneModel, loop: ClosedLoopResult, wind: np.ndarray) -> np.ndarray:
+    evaluator = SystemEvaluator(crane.system)
+    load_acc = np.column_stack(
+        [
+            evaluator.output_jacobian(loop.q[:, i]) @ loop.acceleration[:, i]
+            + evaluator.output_bias_acceleration(loop.q[:, i], loop.v[:, i])
+            for i in range(loop.t.size)
+        ]
+    )
+    q, dq, ddq = (crane.to_paper(x) for x in (loop.q, loop.v, loop.acceleration))
+    return constraint_reactions(crane, q, dq, ddq, load_acc, wind)
+
+
+def _closed_loop_results(
+    scenario: Scenario, sol: InverseSolution, crane: CraneModel, loop: ClosedLoopResult, wall: float
+) -> Results:
+    plant = scenario.plant or PlantSpec()
+    count = loop.t.size
+    wind = plant.wind_force(loop.t)
+    reactions = _plant_reactions(crane, loop, wind)
+    columns: dict[str, np.ndarray] = {"t": loop.t}
+    states = np.vstack([crane.to_paper(loop.q), crane.to_paper(loop.v)])
+    columns.update(zip(STATE_COLUMNS, states, strict=True))
+    columns.update(zip(INPUT_COLUMNS, loop.u, strict=True))
+    load_rows = np.vstack([loop.load, sol.reference[0][:, :count], reactions[2:3]])
+    columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
+    columns.update(zip(CLOSED_LOOP_COLUMNS, np.vstack([loop.u_ff, loop.error]), strict=True))
+    summary = _summary(scenario, sol, wall)
+    abs_error = np.abs(loop.error)
+    summary["closed_loop"] = {
+        "mode": scenario.control.mode if scenario.control else "open_loop",
+        "status": "ok" if loop.failure is None else f"failed: {loop.failure}",
+        "samples": int(count),
+        "max_abs_error_m": dict(zip(("x", "y", "z"), abs_error.max(axis=1).tolist(), strict=True)),
+        "final_error_m": dict(zip(("x", "y", "z"), loop.error[:, -1].tolist(), strict=True)),
+        "max_error_norm_m": float(np.linalg.norm(loop.error, axis=0).max()),
+        "loop_wall_time_s": loop.wall_time,
+    }
+    if loop.step_times.size:
+        summary["closed_loop"]["controller_step_us"] = {
+            "p50": float(np.percentile(loop.step_times, 50) * 1e6),
+            "p99": float(np.percentile(loop.step_times, 99) * 1e6),
+        }
+    extra = {"reference": sol.reference, "reactions": reactions, "feedforward": sol}
+    return Results(columns=columns, summary=summary, extra=extra)
+
+
+def _run_with_plant(scenario: Scenario, start: float) -> Results:
+    if scenario.closed_loop and scenario.solver.method == "flat":
+        raise ScenarioError(
+            "control.mode = 'hybrid' needs an inverse model to advance: solver.method must be "
+            "one of bdf1 … bdf5, got 'flat'"
+        )
+    model = CraneModel.from_parameters(scenario.crane)
+    sol = solve_inverse(scenario, model)
+    crane = plant_crane(scenario)
+    spec = scenario.plant or PlantSpec()
+    wind = spec.wind
+    plant = Plant(crane.system, (lambda s: wind.force(s)[:, 0]) if wind else None)
+    start_point = sol.reference[0][:, 0] + np.asarray(spec.initial_offset)
+    q0 = ServoEquations(crane.system).rest_state(start_point)[: crane.system.nv]
+    controller = None
+    if scenario.closed_loop:
+        control = scenario.control
+        options = ServoOptions(
+            order=scenario.solver.bdf_order, dt=scenario.solver.dt, tol=scenario.solver.tol,
+            max_iter=scenario.solver.max_iter,
+        )  # fmt: skip
+        controller = HybridController(
+            ServoSolver(model.system, options), sol.t, sol.reference, Gains(*control.gains)
+        )
+    try:
+        loop = simulate(plant, q0, sol.t, sol.reference, sol.u, controller)
+    except ClosedLoopError as exc:
+        exc.results = _closed_loop_results(
+            scenario, sol, crane, exc.partial, time.perf_counter() - start
+        )
+        raise
+    return _closed_loop_results(scenario, sol, crane, loop, time.perf_counter() - start)
+
+
+def run(scenario: Scenario) -> Results:
+    """Run a scenario and return its :class:`Results` (trajectory columns and summary).
+
+    Without [control] and [plant] tables this is the inverse dynamics alone; otherwise the
+    feedforward (open loop) or the hybrid controller (5.2) drives the plant (the "real crane").
+    A loop that has to stop raises ClosedLoopError whose ``results`` hold the samples up to then.
+    """
+    start = time.perf_counter()
+    if scenario.control is not None or scenario.plant is not None:
+        return _run_with_plant(scenario, start)
+    sol = solve_inverse(scenario)
+    return _open_loop_results(scenario, sol, time.perf_counter() - start)

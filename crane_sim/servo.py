@@ -246,7 +246,7 @@ class ServoSolver:
         )  # fmt: skip
         wall = time.perf_counter() - start
         if outcome.failed_step >= 0:
-            self._raise_failure(t, z, ref, q_hist, v_hist, outcome)
+            self.raise_step_failure(t, z, ref, q_hist, v_hist, outcome)
         n = eq.n
         return ServoResult(
             t=t,
@@ -259,7 +259,7 @@ class ServoSolver:
             backend=stepper.backend,
         )
 
-    def _raise_failure(self, t, z, ref, q_hist, v_hist, outcome) -> None:
+    def raise_step_failure(self, t, z, ref, q_hist, v_hist, outcome) -> None:
         """Raise SolverError (or InfeasibleMotionError for a singular W) for the failed step."""
         eq, opts = self.equations, self.options
         step = outcome.failed_step

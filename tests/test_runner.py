@@ -66,6 +66,7 @@ def test_swing_beyond_the_limit_is_reported() -> None:
         run(scenario_with(fast, "bdf1"))
 
 
-def test_closed_loop_is_refused_clearly() -> None:
-    with pytest.raises(ScenarioError, match=r"control\.mode = 'hybrid'"):
-        run(load_scenario(SCENARIOS / "perturbed_offset_damping.toml"))
+def test_hybrid_control_needs_a_dae_method() -> None:
+    scenario = load_scenario(SCENARIOS / "perturbed_offset_damping.toml")
+    with pytest.raises(ScenarioError, match=r"solver\.method must be one of bdf1"):
+        run(scenario.with_overrides(method="flat"))

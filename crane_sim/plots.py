@@ -1,0 +1,313 @@
+"""Figures of a run as PNG files (the paper's Figs. 3-7 and 10), drawn headless with matplotlib.
+
+``write_figures(results, folder)`` writes into ``folder / "figures"``:
+
+* ``fig3_profile.png``: the rest-to-rest reference function s(t) of eq. (6.2) and its four time
+  derivatives, one panel each, with the phase joints t = τ0 and t = τ − τ0 marked;
+* ``fig4_paths.png``: the reference load path, top view (x-y, tower axis at the origin, start and
+  target marked, trolley path on the girder plane) and a 3D view;
+* ``fig5_motion.png``: φ, s, l, θ1, θ2 and M_b, F, M_w over time (4 × 2 panels, angles in degrees);
+* closed-loop runs only: ``fig6_closed_loop.png`` (all ``CLOSED_LOOP_COLUMNS`` present: actual load
+  position against the reference, applied inputs against their feedforward part) and
+  ``errors.png`` (columns ex, ey, ez present: load errors e = actual − reference in mm).
+
+``write_gain_study(cases, folder, name)`` overlays the load errors of several closed-loop runs
+(the paper's Figs. 7 and 10) in ``folder / "figures" / f"{name}.png"``.
+
+Every figure is a :class:`matplotlib.figure.Figure` rendered by its own Agg canvas; pyplot is never
+imported, so no display is needed and the backend of an interactive session is left alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from crane_sim.results import CLOSED_LOOP_COLUMNS, Results
+from crane_sim.trajectory import make_path
+
+__all__ = ["ERROR_COLUMNS", "FIGURES_DIR", "write_figures", "write_gain_study"]
+
+FIGURES_DIR = "figures"
+"""Sub-folder of the output folder that receives the PNGs (DESIGN.md: ``DIR/figures/*.png``)."""
+DPI = 150
+PANEL_SIZE = (5.6, 2.3)
+"""Width and height of one time-series panel [inch]."""
+ERROR_COLUMNS = ("ex", "ey", "ez")
+MM_PER_M = 1000.0
+
+_TIME_LABEL = "t [s]"
+_REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
+_PHASE_STYLE = {"color": "0.6", "linestyle": ":", "linewidth": 0.9}
+
+# column -> (axis label with unit, factor from SI): angles in degrees, everything else SI
+_QUANTITIES: dict[str, tuple[str, float]] = {
+    "phi": (r"$\varphi$ [deg]", np.degrees(1.0)),
+    "s": (r"$s$ [m]", 1.0),
+    "l": (r"$l$ [m]", 1.0),
+    "theta1": (r"$\theta_1$ [deg]", np.degrees(1.0)),
+    "theta2": (r"$\theta_2$ [deg]", np.degrees(1.0)),
+    "M_b": (r"$M_b$ [N·m]", 1.0),
+    "F": (r"$F$ [N]", 1.0),
+    "M_w": (r"$M_w$ [N·m]", 1.0),
+    "x": (r"$x$ [m]", 1.0),
+    "y": (r"$y$ [m]", 1.0),
+    "z": (r"$z$ [m]", 1.0),
+    "ex": (r"$e_x = x - x_d$ [mm]", MM_PER_M),
+    "ey": (r"$e_y = y - y_d$ [mm]", MM_PER_M),
+    "ez": (r"$e_z = z - z_d$ [mm]", MM_PER_M),
+}
+_MOTION = ("phi", "s", "l", "theta1", "theta2", "M_b", "F", "M_w")
+_PROFILE_LABELS = (
+    r"$s$ [–]",
+    r"$\dot{s}$ [1/s]",
+    r"$\ddot{s}$ [1/s²]",
+    r"$\dddot{s}$ [1/s³]",
+    r"$\ddddot{s}$ [1/s⁴]",
+)
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One line of a panel: values, legend label, matplotlib style, own times (else the figure's)."""
+
+    values: np.ndarray
+    label: str | None = None
+    style: Mapping[str, Any] = field(default_factory=dict)
+    t: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One axes of a time-series figure: y label (with unit) and its curves."""
+
+    ylabel: str
+    curves: tuple[Curve, ...]
+
+
+def _style(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
+    """Common axis styling: labels with units, light grid, legend when lines are labelled."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize="medium")
+    ax.grid(True, alpha=0.35, linewidth=0.6)
+    if any(not h.get_label().startswith("_") for h in ax.get_legend_handles_labels()[0]):
+        ax.legend(fontsize="small", loc="best")
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def _time_figure(
+    t: np.ndarray,
+    panels: Sequence[Panel],
+    title: str,
+    path: Path,
+    *,
+    ncols: int = 1,
+    marks: Iterable[float] = (),
+) -> Path:
+    """Grid of time-series panels (row-major), vertical dotted lines at the times in ``marks``."""
+    nrows = -(-len(panels) // ncols)
+    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * nrows + 0.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
+    marks = tuple(marks)
+    for ax, panel in zip(axes, panels, strict=False):
+        for mark in marks:
+            ax.axvline(mark, **_PHASE_STYLE)
+        times = [t if c.t is None else c.t for c in panel.curves]
+        for curve, ct in zip(panel.curves, times, strict=True):
+            ax.plot(ct, curve.values, label=curve.label, **curve.style)
+        ax.set_xlim(min(ct[0] for ct in times), max(ct[-1] for ct in times))
+        _style(ax, _TIME_LABEL, panel.ylabel)
+    for ax in axes[len(panels) :]:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _scenario(results: Results) -> dict[str, Any]:
+    return results.summary.get("scenario") or {}
+
+
+def _run_name(results: Results) -> str:
+    return _scenario(results).get("name", "run")
+
+
+def _phase_marks(results: Results) -> tuple[float, ...]:
+    """Phase joints τ0 and τ − τ0 of profile (6.2), if the scenario gives them."""
+    traj = _scenario(results).get("trajectory") or {}
+    if "duration" not in traj or "accel_time" not in traj:
+        return ()
+    return (traj["accel_time"], traj["duration"] - traj["accel_time"])
+
+
+def _column_panel(results: Results, name: str, *others: tuple[str, str]) -> Panel:
+    """Panel of column ``name`` (scaled to its display unit) plus dashed ``(column, label)`` overlays."""
+    label, factor = _QUANTITIES[name]
+    own = Curve(results[name] * factor, label="actual" if others else None)
+    overlays = (Curve(results[col] * factor, lab, _REFERENCE_STYLE) for col, lab in others)
+    return Panel(label, (own, *overlays))
+
+
+def _has(results: Results, columns: Iterable[str]) -> bool:
+    return all(c in results.columns for c in columns)
+
+
+def fig3_profile(results: Results, folder: Path) -> Path:
+    """Fig. 3: reference function s(t) of eq. (6.2) and its 1st-4th time derivatives."""
+    traj = _scenario(results)["trajectory"]
+    path = make_path(
+        traj["kind"], traj["start"], traj["target"], traj["duration"], traj["accel_time"]
+    )
+    derivs = path.profile.derivatives(results.t)
+    panels = [Panel(lab, (Curve(d),)) for lab, d in zip(_PROFILE_LABELS, derivs, strict=True)]
+    title = (
+        f"Fig. 3: reference function s(t) of eq. (6.2) and its time derivatives\n"
+        f"τ = {traj['duration']:g} s, τ0 = {traj['accel_time']:g} s (dotted: phase joints)"
+    )
+    return _time_figure(
+        results.t, panels, title, folder / "fig3_profile.png", marks=_phase_marks(results)
+    )
+
+
+def _mark_ends(ax: Any, start: np.ndarray, target: np.ndarray) -> None:
+    ax.plot(*start, "o", color="tab:green", markersize=7, label="start $\\gamma_0$")
+    ax.plot(*target, "s", color="tab:red", markersize=7, label="target $\\gamma_f$")
+
+
+def fig4_paths(results: Results, folder: Path) -> Path:
+    """Fig. 4: reference load path, top view (x-y) and 3D view."""
+    ref = np.vstack([results["x_ref"], results["y_ref"], results["z_ref"]])
+    trolley = np.vstack(
+        [results["s"] * np.cos(results["phi"]), results["s"] * np.sin(results["phi"])]
+    )
+    closed = _has(results, ERROR_COLUMNS)
+    fig = Figure(figsize=(12.5, 5.8), layout="constrained")
+    top = fig.add_subplot(1, 2, 1)
+    top.plot(*ref[:2], color="tab:blue", linewidth=2.0, label="reference load path")
+    if closed:
+        top.plot(results["x"], results["y"], color="tab:orange", label="actual load path")
+    top.plot(*trolley, color="0.55", linewidth=1.0, linestyle="--", label="trolley path (z = 0)")
+    top.plot(0.0, 0.0, "k+", markersize=14, markeredgewidth=2.0, label="tower axis")
+    _mark_ends(top, ref[:2, 0], ref[:2, -1])
+    top.set_aspect("equal", adjustable="datalim")
+    _style(top, "x [m]", "y [m]", "top view")
+
+    view = fig.add_subplot(1, 2, 2, projection="3d")
+    view.plot(*ref, color="tab:blue", linewidth=2.0, label="reference load path")
+    if closed:
+        view.plot(results["x"], results["y"], results["z"], color="tab:orange", label="actual")
+    view.plot(*trolley, np.zeros_like(trolley[0]), color="0.55", linestyle="--", label="trolley")
+    view.plot([0.0, 0.0], [0.0, 0.0], [0.0, ref[2].min() - 1.0], "k-", linewidth=2.0, label="tower")
+    for k in (0, -1):  # ropes at the start and the target
+        view.plot(*np.column_stack([[*trolley[:, k], 0.0], ref[:, k]]), color="0.3", linewidth=0.8)
+    _mark_ends(view, ref[:, 0], ref[:, -1])
+    view.set_zlabel("z [m]")
+    view.set_aspect("equal")
+    _style(view, "x [m]", "y [m]", "3D view")
+    fig.suptitle(f"Fig. 4: reference load trajectory ({_run_name(results)})")
+    return _save(fig, folder / "fig4_paths.png")
+
+
+def fig5_motion(results: Results, folder: Path) -> Path:
+    """Fig. 5: crane motion (φ, s, l, θ1, θ2) and control (M_b, F, M_w) over time."""
+    panels = [_column_panel(results, name) for name in _MOTION]
+    title = f"Fig. 5: crane motion and control ({_run_name(results)})"
+    return _time_figure(
+        results.t, panels, title, folder / "fig5_motion.png", ncols=2, marks=_phase_marks(results)
+    )
+
+
+def fig6_closed_loop(results: Results, folder: Path) -> Path:
+    """Fig. 6: closed loop, actual load position vs reference and inputs vs their feedforward."""
+    rows = zip(("x", "y", "z"), ("M_b", "F", "M_w"), strict=True)
+    panels = [
+        panel
+        for pos, inp in rows
+        for panel in (
+            _column_panel(results, pos, (f"{pos}_ref", "reference")),
+            _column_panel(results, inp, (f"{inp}_ff", "feedforward")),
+        )
+    ]
+    title = f"Fig. 6: perturbed (closed-loop) vs reference motion ({_run_name(results)})"
+    return _time_figure(
+        results.t,
+        panels,
+        title,
+        folder / "fig6_closed_loop.png",
+        ncols=2,
+        marks=_phase_marks(results),
+    )
+
+
+def error_figure(results: Results, folder: Path) -> Path:
+    """Load errors e = actual − reference over time, in mm."""
+    panels = [_column_panel(results, name) for name in ERROR_COLUMNS]
+    title = f"Load position error e = γ − γ_d ({_run_name(results)})"
+    return _time_figure(
+        results.t, panels, title, folder / "errors.png", marks=_phase_marks(results)
+    )
+
+
+def write_figures(results: Results, folder: Path) -> list[Path]:
+    """Write the run's figures into ``folder / "figures"`` (created) and return their paths."""
+    out = Path(folder) / FIGURES_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    writers = [fig3_profile, fig4_paths, fig5_motion]
+    if _has(results, CLOSED_LOOP_COLUMNS):
+        writers.append(fig6_closed_loop)
+    if _has(results, ERROR_COLUMNS):
+        writers.append(error_figure)
+    return [writer(results, out) for writer in writers]
+
+
+def write_gain_study(
+    cases: list[tuple[str, Results]],
+    folder: Path,
+    name: str,
+    components: Sequence[str] = ERROR_COLUMNS,
+) -> Path:
+    """Overlay the load errors of several closed-loop runs (paper Figs. 7 and 10).
+
+    Args:
+        cases: (label, results) per run, e.g. ``[("β = 10", r10), ("β = 30", r30)]``; the runs may
+            differ in length (each is drawn over its own time axis).
+        folder: output folder; the figure goes to ``folder / "figures" / f"{name}.png"``.
+        name: file stem, e.g. ``"fig7_gain_study"``.
+        components: error columns to draw, one panel each (``("ex",)`` for Fig. 10).
+
+    Returns:
+        Path of the PNG written.
+    """
+    if not cases:
+        raise ValueError("write_gain_study needs at least one (label, results) case")
+    unknown = [c for c in components if c not in ERROR_COLUMNS]
+    if unknown or not components:
+        raise ValueError(
+            f"components must be a non-empty subset of {ERROR_COLUMNS}, got {components}"
+        )
+    for label, res in cases:
+        if not _has(res, components):
+            raise ValueError(
+                f"case {label!r} lacks the error columns {list(components)} (open loop?)"
+            )
+    out = Path(folder) / FIGURES_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    panels = []
+    for comp in components:
+        label, factor = _QUANTITIES[comp]
+        curves = tuple(Curve(res[comp] * factor, case, t=res.t) for case, res in cases)
+        panels.append(Panel(label, curves))
+    title = f"Load position error for different gain values ({name.removesuffix('.png')})"
+    return _time_figure(cases[0][1].t, panels, title, out / f"{name.removesuffix('.png')}.png")

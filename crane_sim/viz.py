@@ -1,0 +1,304 @@
+"""Rerun recording of a run: the crane's URDF animated by the computed joints, rope, paths, plots.
+
+``write_recording(results, folder)`` writes ``folder / "recording.rrd"`` (Rerun 0.41 format) through
+its own ``rr.RecordingStream`` (application id ``crane_sim``); the global and thread-local
+recordings are never touched. Open the file with ``rerun folder/recording.rrd``.
+
+All time-varying data is on ONE timeline, ``sim_time`` (a duration timeline, seconds of simulated
+time, stored in ns), and is logged columnar with ``send_columns`` (one call per entity). Entity
+paths (``ENTITY_PATHS``; ``{joint}`` / ``{name}`` are filled in per coordinate):
+
+=================================  ==========================================================
+``crane/rotary_crane/...``         URDF visual geometry (rerun's own URDF support, ``UrdfTree``),
+                                   static; ``visual_geometries/<link>/visual_<k>`` per shape
+``crane/world``                    static identity transform viewer root ``tf#/`` -> URDF root
+                                   frame ``tower`` (the tower stands at the world origin)
+``crane/joints/{joint}``           Transform3D per URDF joint (phi, s, theta1, theta2, l), from
+                                   ``UrdfJoint.compute_transform_columns`` of the computed values
+``rope``                           line strip trolley (s cos φ, s sin φ, 0) -> load (x, y, z)
+``load/path``                      static line strip of the actual load path (x, y, z)
+``reference/path``                 static line strip of the reference path (x_ref, y_ref, z_ref)
+``plots/q/{name}``                 scalars phi, s, l, theta1, theta2 [rad, m]
+``plots/u/{name}``                 scalars M_b, F, M_w [N·m, N, N·m] (applied inputs)
+``plots/u/{name}/feedforward``     closed loop only: M_b_ff, F_ff, M_w_ff
+``plots/tension``                  rope tension [N]
+``plots/error/{name}``             closed loop only: ex, ey, ez [m]
+=================================  ==========================================================
+
+The joint transforms and geometry are float32 inside Rerun (its Transform3D / shape components);
+the scalars are float64, so ``plots/q/phi`` holds ``results["phi"]`` exactly. A default blueprint
+(3D view beside tabs of time-series views) is stored in the file with the data.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
+from rerun.urdf import UrdfTree
+
+from crane_sim.results import Results
+
+__all__ = [
+    "APPLICATION_ID",
+    "ENTITY_PATHS",
+    "RECORDING_FILE",
+    "TIMELINE",
+    "entity_paths",
+    "open_hint",
+    "read_scalar_series",
+    "recorded_entity_paths",
+    "write_recording",
+]
+
+APPLICATION_ID = "crane_sim"
+RECORDING_FILE = "recording.rrd"
+TIMELINE = "sim_time"
+URDF_ROOT_FRAME = "tower"
+VIEWER_ROOT_FRAME = "tf#/"
+"""Rerun's implicit frame of the entity root ``/``, where rope and paths live."""
+
+ENTITY_PATHS = {
+    "geometry": "crane",
+    "world": "crane/world",
+    "joint": "crane/joints/{joint}",
+    "rope": "rope",
+    "load_path": "load/path",
+    "reference_path": "reference/path",
+    "q": "plots/q/{name}",
+    "u": "plots/u/{name}",
+    "u_ff": "plots/u/{name}/feedforward",
+    "tension": "plots/tension",
+    "error": "plots/error/{name}",
+}
+"""Entity path (templates) of everything the recording holds; see the module docstring."""
+
+Q_SERIES = {
+    "phi": "φ [rad]",
+    "s": "s [m]",
+    "l": "l [m]",
+    "theta1": "θ1 [rad]",
+    "theta2": "θ2 [rad]",
+}
+U_SERIES = {"M_b": "M_b [N·m]", "F": "F [N]", "M_w": "M_w [N·m]"}
+ERROR_SERIES = {"ex": "e_x [m]", "ey": "e_y [m]", "ez": "e_z [m]"}
+
+_ROPE_STYLE = rr.LineStrips3D.from_fields(radii=0.02, colors=[235, 235, 235])
+# The reference is drawn wider than the actual path, so both stay visible where they coincide.
+_PATH_STYLES = {"load_path": ([240, 130, 20], 0.015), "reference_path": ([40, 120, 230], 0.04)}
+
+
+def open_hint(path: str | Path) -> str:
+    """Shell command that opens a recording in the Rerun viewer, e.g. ``rerun out/recording.rrd``."""
+    return f"rerun {shlex.quote(str(path))}"
+
+
+def _series(results: Results) -> list[tuple[str, str, np.ndarray]]:
+    """(entity path, legend name, values) of every scalar series of this run.
+
+    The feedforward inputs and the load errors of a closed-loop run are included when present.
+    """
+    cols = results.columns
+    out = [(ENTITY_PATHS["q"].format(name=n), lab, cols[n]) for n, lab in Q_SERIES.items()]
+    out += [(ENTITY_PATHS["u"].format(name=n), lab, cols[n]) for n, lab in U_SERIES.items()]
+    out.append((ENTITY_PATHS["tension"], "tension [N]", cols["tension"]))
+    out += [
+        (ENTITY_PATHS["u_ff"].format(name=n), f"{lab} feedforward", cols[f"{n}_ff"])
+        for n, lab in U_SERIES.items()
+        if f"{n}_ff" in cols
+    ]
+    out += [
+        (ENTITY_PATHS["error"].format(name=n), lab, cols[n])
+        for n, lab in ERROR_SERIES.items()
+        if n in cols
+    ]
+    return out
+
+
+def _urdf_path(results: Results) -> Path:
+    return Path(results.summary["scenario"]["crane"]["urdf"])
+
+
+def entity_paths(results: Results) -> list[str]:
+    """Entity paths ``write_recording`` logs for these results (URDF geometry under ``crane/``)."""
+    joints = [j.name for j in UrdfTree.from_file_path(_urdf_path(results)).joints()]
+    fixed = [ENTITY_PATHS[k] for k in ("world", "rope", "load_path", "reference_path")]
+    return [
+        *fixed,
+        *(ENTITY_PATHS["joint"].format(joint=j) for j in joints),
+        *(path for path, _, _ in _series(results)),
+    ]
+
+
+def _time_column(t: np.ndarray) -> rr.TimeColumn:
+    # Rounded to whole ns: TimeColumn's float path truncates, which would turn 0.29 s into 289999999 ns.
+    nanos = np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
+    return rr.TimeColumn(TIMELINE, duration=nanos.astype("timedelta64[ns]"))
+
+
+def _log_crane(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) -> None:
+    """URDF geometry (static) and one animated transform per joint, mapped by joint name."""
+    tree = UrdfTree.from_file_path(_urdf_path(results), entity_path_prefix=ENTITY_PATHS["geometry"])
+    # Geometry only: the joints' zero-value transforms would otherwise sit on a static entity
+    # beside the animated ones below, two sources for the same frame.
+    rec.send_chunks(tree.stream(include_joint_transforms=False))
+    root = tree.root_link().name
+    rec.log(
+        ENTITY_PATHS["world"],
+        rr.Transform3D(parent_frame=VIEWER_ROOT_FRAME, child_frame=root),
+        static=True,
+    )
+    for joint in tree.joints():
+        path = ENTITY_PATHS["joint"].format(joint=joint.name)
+        if joint.joint_type == "fixed":
+            rec.log(path, joint.compute_transform(0.0), static=True)
+            continue
+        if joint.name not in results.columns:
+            raise ValueError(f"URDF joint {joint.name!r} has no results column of that name")
+        # clamp=False: show the computed motion as it is, even beyond the URDF's nominal limits.
+        values = results[joint.name].tolist()
+        rec.send_columns(path, [times], joint.compute_transform_columns(values, clamp=False))
+
+
+def _log_paths(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) -> None:
+    """Rope per time point (trolley -> load) and the static actual and reference load paths."""
+    load = np.column_stack([results["x"], results["y"], results["z"]])
+    reference = np.column_stack([results["x_ref"], results["y_ref"], results["z_ref"]])
+    phi, s = results["phi"], results["s"]
+    trolley = np.column_stack([s * np.cos(phi), s * np.sin(phi), np.zeros_like(s)])
+    rope = np.stack([trolley, load], axis=1)  # (N, 2, 3): one two-point strip per time
+    rec.log(ENTITY_PATHS["rope"], _ROPE_STYLE, static=True)
+    rec.send_columns(ENTITY_PATHS["rope"], [times], rr.LineStrips3D.columns(strips=rope))
+    for key, points in (("load_path", load), ("reference_path", reference)):
+        color, radius = _PATH_STYLES[key]
+        strip = rr.LineStrips3D([points], radii=radius, colors=[color])
+        rec.log(ENTITY_PATHS[key], strip, static=True)
+
+
+def _log_series(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) -> None:
+    for path, name, values in _series(results):
+        rec.log(path, rr.SeriesLines(names=name), static=True)
+        rec.send_columns(path, [times], rr.Scalars.columns(scalars=np.asarray(values, float)))
+
+
+def _blueprint(results: Results) -> rrb.Blueprint:
+    """3D scene beside tabs of time-series views (q | u | tension and errors)."""
+    views = {path: rrb.TimeSeriesView(origin=path, name=name) for path, name, _ in _series(results)}
+    q_tabs = [views[ENTITY_PATHS["q"].format(name=n)] for n in Q_SERIES]
+    u_tabs = [views[ENTITY_PATHS["u"].format(name=n)] for n in U_SERIES]
+    other = [v for p, v in views.items() if p.startswith(("plots/tension", "plots/error"))]
+    scene = rrb.Spatial3DView(
+        origin="/",
+        contents=["+ /**", "- /plots/**"],
+        name="crane",
+        eye_controls=rrb.EyeControls3D(
+            position=(3.0, -11.0, 2.0), look_target=(1.0, 1.5, -4.0), eye_up=(0.0, 0.0, 1.0)
+        ),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            scene,
+            rrb.Vertical(rrb.Tabs(*q_tabs), rrb.Tabs(*u_tabs), rrb.Tabs(*other)),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=True,
+    )
+
+
+def _display_available() -> bool:
+    """A viewer window can open: always assumed off Linux, else DISPLAY or WAYLAND_DISPLAY is set."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _open_viewer(path: Path) -> None:
+    """Open ``path`` in a detached Rerun viewer where a display exists; otherwise say how to."""
+    if not _display_available():
+        print(
+            f"No display found (DISPLAY/WAYLAND_DISPLAY unset); open the recording later with: {open_hint(path)}"
+        )
+        return
+    try:  # the same as `rerun path`, detached so it outlives this process
+        subprocess.Popen(
+            [sys.executable, "-m", "rerun_cli", str(path)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    except OSError as exc:
+        print(
+            f"Could not start the Rerun viewer ({exc}); open the recording with: {open_hint(path)}"
+        )
+
+
+def write_recording(results: Results, folder: Path, spawn: bool = False) -> Path:
+    """Write ``folder / "recording.rrd"`` for ``results`` and return its path.
+
+    Args:
+        results: a run's results; ``summary["scenario"]["crane"]["urdf"]`` names the URDF whose
+            joints (phi, s, theta1, theta2, l) are driven by the columns of the same names.
+        folder: existing output (staging) folder; nothing is written outside it.
+        spawn: also open the file in the Rerun viewer, only where a display exists (otherwise one
+            line says how to open it later). Never raises for a missing viewer or display.
+    """
+    path = Path(folder) / RECORDING_FILE
+    rec = rr.RecordingStream(APPLICATION_ID, default_enabled=True)
+    if not rec.is_enabled():
+        raise RuntimeError("Rerun logging is disabled (RERUN=off?); no recording can be written")
+    rec.save(path, default_blueprint=_blueprint(results))
+    rec.send_recording_name(results.summary.get("scenario", {}).get("name", "crane_sim run"))
+    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    times = _time_column(results.t)
+    _log_crane(rec, results, times)
+    _log_paths(rec, results, times)
+    _log_series(rec, results, times)
+    rec.flush()
+    rec.disconnect()  # closes the file sink and writes the RRD footer
+    if spawn:
+        _open_viewer(path)
+    return path
+
+
+def _chunks(path: Path, entities: Iterable[str]) -> Iterable[tuple[str, object]]:
+    wanted = {"/" + e.strip("/") for e in entities}
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path in wanted:
+            yield chunk.entity_path, chunk.to_record_batch()
+
+
+def read_scalar_series(path: str | Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """Read one scalar series back: ``(sim_time [s], values)`` sorted by time (rerun.chunk API).
+
+    Raises:
+        KeyError: the recording has no scalars on ``entity``.
+    """
+    times: list[np.ndarray] = []
+    values: list[np.ndarray] = []
+    for _, batch in _chunks(Path(path), [entity]):
+        names = batch.schema.names
+        if TIMELINE not in names or "Scalars:scalars" not in names:
+            continue
+        nanos = batch.column(TIMELINE).cast("int64").to_numpy()
+        times.append(nanos * 1e-9)
+        values.append(batch.column("Scalars:scalars").flatten().to_numpy(zero_copy_only=False))
+    if not times:
+        raise KeyError(f"no scalars on {entity!r} in {path}")
+    t, v = np.concatenate(times), np.concatenate(values)
+    order = np.argsort(t, kind="stable")
+    return t[order], v[order]
+
+
+def recorded_entity_paths(path: str | Path) -> set[str]:
+    """All entity paths in a recording (without the leading slash)."""
+    return {chunk.entity_path.lstrip("/") for chunk in RrdReader(Path(path)).stream()}

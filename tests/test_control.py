@@ -1,0 +1,137 @@
+"""Plant (forward dynamics) and hybrid control (5.2) in closed loop (issue 5)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import paper_path, time_grid
+
+from crane_sim.control import ClosedLoopError, Gains, HybridController
+from crane_sim.model import CraneModel
+from crane_sim.plant import Plant, PlantOptions
+from crane_sim.runner import run
+from crane_sim.scenario import ControlSpec, PlantSpec, load_scenario
+from crane_sim.servo import ServoOptions, ServoSolver
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def test_swinging_load_conserves_energy(crane: CraneModel) -> None:
+    """No damping, constant winch torque holding m g: E = T + V − (Bᵀu)·q is conserved."""
+    plant = Plant(crane.system, options=PlantOptions(substeps=10))
+    q = crane.to_pin(np.array([0.0, 5.0, 5.0, 0.05, 0.03]))
+    v = np.zeros(5)
+    u = np.array([0.0, 0.0, -100 * 9.81 * 0.1])
+    work = crane.system.actuation.T @ u
+
+    def energy(q: np.ndarray, v: np.ndarray) -> float:
+        return plant.energy(q, v) - work @ q
+
+    e0, drift = energy(q, v), 0.0
+    for n in range(2000):
+        q, v = plant.step(n * 0.01, q, v, u, 0.01)
+        drift = max(drift, abs(energy(q, v) - e0))
+    assert np.abs(v).max() > 0.05  # it really swings and moves
+    assert drift / abs(e0) < 1e-6
+
+
+def test_plant_forward_dynamics_inverts_the_closed_form(crane: CraneModel, flat) -> None:
+    """ABA with the exact u of the closed form gives back the exact q̈."""
+    t = np.array([3.0, 9.0, 17.0])
+    sol = flat.solve(t, paper_path("cylindrical").reference(t))
+    plant = Plant(crane.system)
+    for i in range(t.size):
+        acc = plant.acceleration(
+            0.0, crane.to_pin(sol.q[:, i]), crane.to_pin(sol.dq[:, i]), sol.u[:, i]
+        )
+        np.testing.assert_allclose(crane.to_paper(acc), sol.ddq[:, i], atol=1e-9)
+
+
+def test_controller_without_errors_is_the_inverse_model(crane: CraneModel) -> None:
+    t = time_grid(0.01, duration=20.0)
+    reference = paper_path("cylindrical").reference(t)
+    solver = ServoSolver(crane.system, ServoOptions(order=2))
+    controller = HybridController(solver, t, reference, Gains.critically_damped(10.0))
+    inputs = np.column_stack(
+        [controller.step(n, np.zeros(3), np.zeros(3)) for n in range(t.size - 1)]
+    )
+    open_loop = solver.solve(t, reference[0], reference[2])
+    np.testing.assert_array_equal(inputs, open_loop.u[:, 1:])
+
+
+def test_gains_default_to_critical_damping() -> None:
+    gains = Gains.critically_damped(10.0)
+    assert gains.alpha**2 == pytest.approx(80.0)
+    assert 32 * gains.gamma == pytest.approx(gains.alpha * gains.beta)
+
+
+@pytest.fixture(scope="module")
+def perturbed():
+    return load_scenario(SCENARIOS / "perturbed_offset_damping.toml")
+
+
+def test_hybrid_control_removes_the_initial_offset(perturbed) -> None:
+    """Section 6.3 / Fig. 6: the 0.5 m offset is damped; larger β tracks closer (Fig. 7)."""
+    finals = {}
+    for beta in (10.0, 30.0):
+        results = run(replace(perturbed, control=ControlSpec(mode="hybrid", beta=beta)))
+        ez = results["ez"]
+        assert ez[0] == pytest.approx(0.5, abs=1e-9)
+        assert np.abs(ez[results.t > 3.0]).max() < 0.35
+        assert np.abs(results["ex"]).max() < 0.05 and np.abs(results["ey"]).max() < 0.05
+        # the feedforward of the control model is unchanged, the applied F, M_w differ
+        assert np.abs(results["F"] - results["F_ff"]).max() > 1.0
+        finals[beta] = abs(ez[-1])
+    assert finals[30.0] < 0.5 * finals[10.0]
+
+
+def test_open_loop_replay_keeps_the_offset_and_drifts_with_damping(perturbed) -> None:
+    """Feedforward alone: nothing removes the 0.5 m offset; unmodelled damping adds a drift."""
+    open_loop = ControlSpec(mode="open_loop")
+    undamped = run(
+        replace(perturbed, control=open_loop, plant=PlantSpec(initial_offset=(0, 0, 0.5)))
+    )
+    assert undamped["ez"][-1] == pytest.approx(0.5, abs=0.01)
+    np.testing.assert_array_equal(undamped["M_b"], undamped["M_b_ff"])
+    damped = run(replace(perturbed, control=open_loop))
+    assert damped["ez"][-1] < -1.0  # the winch damping holds the load back while paying in
+
+
+def test_wind_gust_is_compensated() -> None:
+    """Section 6.3 / Fig. 9: the gust along −X shows in Δx; Δy, Δz stay at the mm level."""
+    results = run(load_scenario(SCENARIOS / "wind_gust.toml"))
+    summary = results.summary["closed_loop"]["max_abs_error_m"]
+    assert 0.005 < summary["x"] < 0.05
+    assert summary["y"] < 0.003 and summary["z"] < 0.001
+    assert results["ex"][np.argmin(np.abs(results.t - 10.0))] < 0  # pushed along −X
+
+
+def test_diverging_loop_stops_with_time_and_keeps_results(perturbed) -> None:
+    wild = replace(perturbed, control=ControlSpec(mode="hybrid", beta=3000.0))
+    with pytest.raises(ClosedLoopError, match=r"at t = [0-9.]+ s") as err:
+        run(wild)
+    partial = err.value.results
+    assert 1 < partial.t.size < 2001
+    assert partial.summary["closed_loop"]["status"].startswith("failed")
+    assert np.all(np.isfinite(partial["ez"]))
+
+
+def test_start_outside_joint_limits_is_named(perturbed) -> None:
+    high = replace(perturbed, plant=PlantSpec(initial_offset=(0.0, 0.0, 4.8)))
+    with pytest.raises(ClosedLoopError, match=r"joint limits at t = 0 s: l = 0\.2"):
+        run(high)
+
+
+def test_non_finite_control_is_named(perturbed, monkeypatch) -> None:
+    real_step = HybridController.step
+
+    def broken(self, n, error, rate):
+        u = real_step(self, n, error, rate)
+        return u * np.nan if n == 10 else u
+
+    monkeypatch.setattr(HybridController, "step", broken)
+    with pytest.raises(ClosedLoopError, match=r"non-finite control at t = 0\.1 s: M_b, F, M_w"):
+        run(perturbed)

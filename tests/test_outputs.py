@@ -1,0 +1,231 @@
+"""Figures (crane_sim.plots) and the Rerun recording (crane_sim.viz) of maneuver 1, read back."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+import crane_sim
+from crane_sim import plots, viz
+from crane_sim.results import Results
+from crane_sim.runner import run
+
+ROOT = Path(__file__).resolve().parents[1]
+MANEUVER1 = ROOT / "scenarios" / "maneuver1_cylindrical.toml"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+MIN_PNG_BYTES = 10_000
+OPEN_LOOP_FIGURES = ("fig3_profile.png", "fig4_paths.png", "fig5_motion.png")
+CLOSED_LOOP_FIGURES = ("fig6_closed_loop.png", "errors.png")
+JOINT_CHAIN = ("phi", "s", "theta1", "theta2", "l")  # URDF order, tower -> load
+FLOAT32_ABS_M = 1e-5  # Transform3D translations / quaternions are float32 in Rerun
+
+
+@pytest.fixture(scope="module")
+def results() -> Results:
+    return run(crane_sim.load_scenario(MANEUVER1).with_overrides(method="flat"))
+
+
+@pytest.fixture(scope="module")
+def closed_loop(results: Results) -> Results:
+    """Synthetic closed-loop results: maneuver 1 with a decaying vertical offset and changed inputs."""
+    cols = dict(results.columns)
+    offset = 0.5 * np.exp(-results.t)  # 0.5 m above the reference at t = 0
+    cols["z"] = results["z"] + offset
+    for name in ("M_b", "F", "M_w"):
+        cols[f"{name}_ff"] = results[name]
+    cols["M_w"] = results["M_w"] - 20.0 * offset
+    cols["ex"] = 1e-3 * np.sin(results.t)
+    cols["ey"] = -4e-4 * np.sin(results.t)
+    cols["ez"] = offset
+    return dataclasses.replace(results, columns=cols)
+
+
+@pytest.fixture(scope="module")
+def out_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("outputs")
+
+
+@pytest.fixture(scope="module")
+def recording(results: Results, out_dir: Path) -> Path:
+    return viz.write_recording(results, out_dir)
+
+
+def check_png(path: Path) -> None:
+    assert path.is_file(), path
+    assert path.read_bytes()[:8] == PNG_SIGNATURE, path
+    assert path.stat().st_size > MIN_PNG_BYTES, (path, path.stat().st_size)
+
+
+def test_maneuver1_magnitudes(results: Results) -> None:
+    """The figures show the paper's Fig. 5 values (guards against sign or unit slips upstream)."""
+    assert np.degrees(results["phi"][[0, -1]]) == pytest.approx([0.0, 135.0], abs=1e-6)
+    assert results["l"][[0, -1]] == pytest.approx([5.0, 2.0], abs=1e-9)
+    assert results["M_b"].max() == pytest.approx(187.0, abs=1.0)
+    assert np.abs(results["F"]).max() == pytest.approx(13.5, abs=0.1)
+    assert -99.2 < results["M_w"].min() < results["M_w"].max() < -97.1
+
+
+def test_figures_open_loop(results: Results, tmp_path: Path) -> None:
+    paths = plots.write_figures(results, tmp_path)
+    assert [p.name for p in paths] == list(OPEN_LOOP_FIGURES)
+    for name in OPEN_LOOP_FIGURES:
+        check_png(tmp_path / "figures" / name)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["figures"]  # nothing else written
+
+
+def test_figures_closed_loop(closed_loop: Results, tmp_path: Path) -> None:
+    paths = plots.write_figures(closed_loop, tmp_path)
+    assert [p.name for p in paths] == [*OPEN_LOOP_FIGURES, *CLOSED_LOOP_FIGURES]
+    for path in paths:
+        check_png(path)
+
+
+def test_gain_study(results: Results, closed_loop: Results, tmp_path: Path) -> None:
+    cases = [("β = 10", closed_loop), ("β = 30", closed_loop)]
+    check_png(plots.write_gain_study(cases, tmp_path, "fig7_gain_study"))
+    check_png(plots.write_gain_study(cases, tmp_path, "fig10_ex", components=("ex",)))
+    with pytest.raises(ValueError, match="open loop"):
+        plots.write_gain_study([("open", results)], tmp_path, "bad")
+
+
+def test_recording_entities(results: Results, recording: Path) -> None:
+    assert recording == recording.parent / "recording.rrd" and recording.stat().st_size > 0
+    recorded = viz.recorded_entity_paths(recording)
+    expected = set(viz.entity_paths(results))
+    assert expected <= recorded, expected - recorded
+    assert {"rope", "load/path", "reference/path", "plots/q/phi", "plots/u/M_b"} <= recorded
+    assert any(p.startswith("crane/rotary_crane/visual_geometries/load") for p in recorded)
+    assert not any(p.startswith("plots/error") for p in recorded)  # open loop: no errors
+    reader = RrdReader(recording)
+    assert [r.application_id for r in reader.recordings()] == [viz.APPLICATION_ID]
+    assert len(reader.blueprints()) == 1
+
+
+def test_recording_series_roundtrip(results: Results, recording: Path) -> None:
+    """One series has every sample on sim_time; scalars are float64, so phi comes back exactly."""
+    t, phi = viz.read_scalar_series(recording, "plots/q/phi")
+    assert t.size == results.t.size == 2001
+    np.testing.assert_allclose(t, results.t, rtol=0, atol=1e-9)
+    assert abs(phi[-1] - results["phi"][-1]) <= 1e-9
+    np.testing.assert_array_equal(phi, results["phi"])
+    _, tension = viz.read_scalar_series(recording, "plots/tension")
+    np.testing.assert_array_equal(tension, results["tension"])
+
+
+def _rotation(xyzw: np.ndarray) -> np.ndarray:
+    x, y, z, w = xyzw / np.linalg.norm(xyzw)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _joint_transforms_at(
+    recording: Path, t: float
+) -> dict[str, tuple[str, str, np.ndarray, np.ndarray]]:
+    """joint -> (parent frame, child frame, rotation, translation) logged at sim_time t."""
+    out = {}
+    for chunk in RrdReader(recording).stream():
+        joint = chunk.entity_path.removeprefix("/crane/joints/")
+        if joint not in JOINT_CHAIN:
+            continue
+        batch = chunk.to_record_batch()
+        nanos = batch.column(viz.TIMELINE).cast("int64").to_numpy()
+        (rows,) = np.nonzero(nanos == round(t * 1e9))
+        if rows.size:
+            row = batch.slice(int(rows[-1]), 1).to_pylist()[0]
+            out[joint] = (
+                row["Transform3D:parent_frame"][0],
+                row["Transform3D:child_frame"][0],
+                _rotation(np.array(row["Transform3D:quaternion"][0])),
+                np.array(row["Transform3D:translation"][0]),
+            )
+    return out
+
+
+def test_recording_joints_place_the_load(results: Results, recording: Path) -> None:
+    """The recorded URDF joint transforms, chained tower -> load, put the load at (x, y, z) (eq. 2.7).
+
+    Checked where the rope swings most (both θ1 and θ2 non-zero, so the signs of the URDF's -x and
+    -y swing axes matter) and at the end of the maneuver.
+    """
+    swing = int(np.argmax(np.abs(results["theta1"]) + np.abs(results["theta2"])))
+    assert min(abs(results["theta1"][swing]), abs(results["theta2"][swing])) > 1e-3
+    for k in (swing, -1):
+        transforms = _joint_transforms_at(recording, results.t[k])
+        assert [transforms[j][:2] for j in JOINT_CHAIN] == [
+            ("tower", "bridge"),
+            ("bridge", "trolley"),
+            ("trolley", "rope_swing1"),
+            ("rope_swing1", "rope_swing2"),
+            ("rope_swing2", "load"),
+        ]
+        rotation, position = np.eye(3), np.zeros(3)
+        for joint in JOINT_CHAIN:
+            _, _, rot, trans = transforms[joint]
+            position = position + rotation @ trans
+            rotation = rotation @ rot
+        load = np.array([results[c][k] for c in ("x", "y", "z")])
+        np.testing.assert_allclose(position, load, rtol=0, atol=FLOAT32_ABS_M)
+
+
+def test_recording_closed_loop(closed_loop: Results, tmp_path: Path) -> None:
+    path = viz.write_recording(closed_loop, tmp_path)
+    recorded = viz.recorded_entity_paths(path)
+    for name in ("ex", "ey", "ez"):
+        assert f"plots/error/{name}" in recorded
+    assert "plots/u/M_b/feedforward" in recorded
+    _, ez = viz.read_scalar_series(path, "plots/error/ez")
+    np.testing.assert_array_equal(ez, closed_loop["ez"])
+
+
+def test_recording_write_time(results: Results, tmp_path: Path) -> None:
+    """Loose guard only: the columnar write of 2001 samples is far below this bound."""
+    assert results.t.size == 2001
+    start = time.perf_counter()
+    viz.write_recording(results, tmp_path)
+    assert time.perf_counter() - start < 2.0
+
+
+def test_spawn_without_display(
+    results: Results, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(viz.sys, "platform", "linux")
+    path = viz.write_recording(results, tmp_path, spawn=True)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1 and "no display" in lines[0].lower()
+    assert lines[0].endswith(viz.open_hint(path))
+    assert viz.open_hint(path) == f"rerun {path}"
+
+
+def test_spawn_with_display_starts_viewer(
+    results: Results, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    calls: list[list[str]] = []
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(viz.subprocess, "Popen", lambda args, **_: calls.append(args))
+    path = viz.write_recording(results, tmp_path, spawn=True)
+    assert calls == [[viz.sys.executable, "-m", "rerun_cli", str(path)]]
+    assert capsys.readouterr().out == ""
+
+
+def test_spawn_failure_prints_hint(
+    results: Results, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    def broken(*_: object, **__: object) -> None:
+        raise OSError("no viewer")
+
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(viz.subprocess, "Popen", broken)
+    path = viz.write_recording(results, tmp_path, spawn=True)
+    assert capsys.readouterr().out.strip().endswith(viz.open_hint(path))
