@@ -338,6 +338,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
     from tqdm import tqdm
 
+    from crane_sim.control import ClosedLoopError
     from crane_sim.runner import run
 
     stages = ["solve", *(name for name, _ in writers), "save"]
@@ -353,7 +354,10 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     )
     with bar:
         start = time.perf_counter()
-        results = run(scenario)
+        try:
+            results, failure = run(scenario), None
+        except ClosedLoopError as exc:  # keep what was computed up to the failure
+            results, failure = exc.results, exc
         solve_time = time.perf_counter() - start
         bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
         bar.update()
@@ -380,6 +384,12 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
             from crane_sim.viz import open_hint
 
             print(f"open the recording with: {open_hint(folder / 'recording.rrd')}", file=out)
+    if failure is not None:
+        print(
+            f"the run stopped at t = {failure.time:.4g} s; the samples up to then are in {folder}",
+            file=out,
+        )
+        raise failure
     if args.spawn:
         _spawn_viewer(folder / "recording.rrd")
     return EXIT_OK
@@ -505,9 +515,22 @@ def _report(
                 f"max {solver['newton_iterations_max']}",
             )
         )
+    loop = summary.get("closed_loop")
+    if loop is not None:
+        peak = loop["max_abs_error_m"]
+        final = loop["final_error_m"]
+        rows.append((f"{loop['mode']} max |e| x, y, z", _millimetres(peak)))
+        rows.append((f"{loop['mode']} final e x, y, z", _millimetres(final)))
+        if "controller_step_us" in loop:
+            step = loop["controller_step_us"]
+            rows.append(("controller step", f"p50 {step['p50']:.0f} µs, p99 {step['p99']:.0f} µs"))
     width = max((len(label) for label, _ in rows), default=0)
     for label, value in rows:
         print(f"  {label:<{width}}  {value}", file=out)
+
+
+def _millimetres(error: dict[str, float]) -> str:
+    return ", ".join(f"{1e3 * error[axis]:.3g}" for axis in ("x", "y", "z")) + " mm"
 
 
 # --------------------------------------------------------------------------------------------------

@@ -132,6 +132,15 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
     )  # fmt: skip
 
 
+def _input_figures(u: np.ndarray) -> dict[str, float]:
+    return {
+        "peak_abs_M_b": float(np.abs(u[0]).max()),
+        "peak_abs_F": float(np.abs(u[1]).max()),
+        "M_w_min": float(u[2].min()),
+        "M_w_max": float(u[2].max()),
+    }
+
+
 def _summary(scenario: Scenario, sol: InverseSolution, wall: float) -> dict[str, Any]:
     violation = np.linalg.norm(sol.load - sol.reference[0], axis=0)
     sv = sol.singular_values
@@ -141,12 +150,7 @@ def _summary(scenario: Scenario, sol: InverseSolution, wall: float) -> dict[str,
         "solver": sol.stats,
         "wall_time_s": wall,
         "errors": {"max_constraint_violation_m": float(violation.max())},
-        "inputs": {
-            "peak_abs_M_b": float(np.abs(sol.u[0]).max()),
-            "peak_abs_F": float(np.abs(sol.u[1]).max()),
-            "M_w_min": float(sol.u[2].min()),
-            "M_w_max": float(sol.u[2].max()),
-        },
+        "inputs": _input_figures(sol.u),
         "tension": {"min_N": float(sol.reactions[2].min()), "max_N": float(sol.reactions[2].max())},
         "control_singularity": {
             "rank_min": int(rank.min()),
@@ -205,6 +209,9 @@ def _closed_loop_results(
     columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
     columns.update(zip(CLOSED_LOOP_COLUMNS, np.vstack([loop.u_ff, loop.error]), strict=True))
     summary = _summary(scenario, sol, wall)
+    summary["feedforward_inputs"] = summary["inputs"]
+    summary["inputs"] = _input_figures(loop.u)  # what the plant received
+    summary["tension"] = {"min_N": float(reactions[2].min()), "max_N": float(reactions[2].max())}
     abs_error = np.abs(loop.error)
     summary["closed_loop"] = {
         "mode": scenario.control.mode if scenario.control else "open_loop",
