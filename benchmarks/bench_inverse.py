@@ -22,7 +22,7 @@ from crane_sim.trajectory import make_path
 REPEATS = 15
 
 
-def best_of(func, repeats: int = REPEATS) -> float:  # noqa: ANN001
+def best_of(func, repeats: int = REPEATS) -> float:
     """Minimum wall time of ``repeats`` calls (after one warm-up call)."""
     func()
     times = []
@@ -43,6 +43,7 @@ def main() -> None:
         return t, path.reference(t)
 
     t, reference = grid(0.01)
+    t_fine, ref_fine = grid(0.001)
     flat_time = best_of(lambda: flat.solve(t, reference))
     print(f"closed form, 2001 samples (q, dq, ddq + RNEA):   {flat_time * 1e3:8.2f} ms  (baseline)")
     for order in (1, 4):
@@ -56,7 +57,6 @@ def main() -> None:
             f"{total * 1e3:6.2f} ms, ratio to closed form {total / flat_time:5.2f}x, "
             f"Newton iterations mean {result.iterations.mean():.2f} max {result.iterations.max()}"
         )
-        t_fine, ref_fine = grid(0.001)
         fine = ServoSolver(crane.system, ServoOptions(order=order, dt=0.001))
         fine_time = best_of(lambda f=fine: f.solve(t_fine, ref_fine[0], ref_fine[2]), repeats=3)
         print(
