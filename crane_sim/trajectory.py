@@ -26,6 +26,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from crane_sim.errors import ScenarioError
+
 __all__ = [
     "PATH_KINDS",
     "CylindricalPath",
@@ -57,7 +59,7 @@ _LATE_SIGN = np.array([-((-1.0) ** k) for k in range(MAX_ORDER + 1)])
 _BINOM = [[math.comb(n, k) for k in range(n + 1)] for n in range(MAX_ORDER + 1)]
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(ScenarioError):
     """A trajectory setting is not allowed; the message names the field, its value and the rule."""
 
 
