@@ -8,6 +8,7 @@ moves it into place only when everything succeeded, so a failed run leaves no ha
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable
@@ -82,6 +83,9 @@ class Results:
         target = Path(directory)
         target.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; a run folder is an ordinary one
         try:
             self.write_csv(staging / "trajectory.csv")
             for writer in writers:
