@@ -79,6 +79,9 @@ examples:
       check a scenario file without running it
   crane-sim list
       the shipped scenarios
+  crane-sim sweep scenarios/sweeps/gain_study_fig7.toml --workers 2
+      the paper's Fig. 7 gain study (one run per β) -> runs/gain_study_fig7/{sweep.csv,
+      sweep.json, figures/gain_study_fig7.png}
   rerun runs/maneuver1_cylindrical/recording.rrd
       open a recording in the Rerun viewer (or pass --spawn to 'run')
 
@@ -102,6 +105,20 @@ target below the girder plane, clear of the tower axis) and that the time step d
 duration into whole steps, and that the crane can follow the path (the closed form checks rope
 tension, the reach of trolley and rope and the joint limits). Prints 'OK: <name> — <description>'
 and the trajectory and solver settings."""
+
+SWEEP_DESCRIPTION = """\
+Run a base scenario once per combination of a grid of scenario keys and write to DIR:
+  sweep.csv       one row per case: the grid values, status ("ok" or "failed at t = ... s: ..."),
+                  max |e| and final e per axis [m], max |e|, peak |M_b| [N·m], peak |F| [N],
+                  M_w min/max [N·m] (inputs applied to the plant), wall time [s]
+  sweep.json      the sweep definition, the same table, controller step times, each case's scenario
+  figures/<name>.png  the load errors of all cases overlaid (failed cases up to their failure)
+  cases/<case id>/    with --keep-runs: each case's trajectory.csv and summary.json
+A sweep file holds name, description, base = "<scenario.toml>" (relative to the sweep file),
+optionally components = ["ex"] (the error panels of the figure) and a [grid] table of dotted
+scenario keys with lists of values, e.g. "control.beta" = [10, 30]; the cases are the product of
+the lists. Every case is validated before the first runs. A failing case (diverged loop, Newton)
+does not stop the sweep; the exit code is 0 when the sweep ran, whatever its cases did."""
 
 
 def _positive_seconds(text: str) -> float:
@@ -199,6 +216,61 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=formatter,
     )
     listing.set_defaults(handler=_cmd_list)
+
+    import os
+
+    def worker_count(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+        return value
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a scenario for every combination of a grid of parameters (gain studies)",
+        description=SWEEP_DESCRIPTION,
+        epilog=(
+            "examples:\n"
+            "  crane-sim sweep scenarios/sweeps/gain_study_fig7.toml\n"
+            "  crane-sim sweep gain_study_fig10 --workers 2 --out runs/fig10 --keep-runs"
+        ),
+        formatter_class=formatter,
+    )
+    sweep.add_argument(
+        "sweep",
+        metavar="SWEEP",
+        help="sweep file (.toml), or the name of a shipped one in scenarios/sweeps/",
+    )
+    sweep.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        help="output folder (default: runs/<sweep name>); an existing sweep folder there is "
+        "replaced, any other existing content is refused",
+    )
+    sweep.add_argument(
+        "--workers",
+        metavar="N",
+        type=worker_count,
+        default=os.cpu_count() or 1,
+        help="worker processes running the cases in parallel (default: the number of CPUs, "
+        f"here {os.cpu_count() or 1}); 1 runs them one after the other in this process",
+    )
+    sweep.add_argument(
+        "--keep-runs",
+        action="store_true",
+        help="also write every case's trajectory.csv and summary.json to DIR/cases/<case id>/",
+    )
+    sweep.add_argument(
+        "--quiet",
+        "-q",
+        action="store_true",
+        help="no progress bar and no table: print only the output folder",
+    )
+    sweep.set_defaults(handler=_cmd_sweep)
     return parser
 
 
@@ -392,6 +464,42 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         raise failure
     if args.spawn:
         _spawn_viewer(folder / "recording.rrd")
+    return EXIT_OK
+
+
+def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
+    from crane_sim.sweep import (
+        SweepFolderError,
+        check_sweep_folder,
+        format_table,
+        load_sweep,
+        resolve_sweep,
+        run_sweep,
+        write_sweep,
+    )
+
+    source = args.source = resolve_sweep(args.sweep)
+    sweep = load_sweep(source)
+    folder = args.out if args.out is not None else Path("runs") / _folder_name(sweep.name)
+    try:
+        check_sweep_folder(folder)  # before running: fail fast, write nothing
+        result = run_sweep(sweep, workers=args.workers, progress=not args.quiet)
+        write_sweep(result, folder, keep_runs=args.keep_runs)
+    except SweepFolderError as exc:
+        raise OutputFolderError(str(exc)) from exc
+    if args.quiet:
+        print(folder, file=out)
+        return EXIT_OK
+    description = f" — {sweep.description}" if sweep.description else ""
+    print(f"{sweep.name}{description}", file=out)
+    print(format_table(result), file=out)
+    failed = len(result.failed)
+    print(
+        f"{len(result.cases)} cases ({failed} failed) in {result.wall_time:.2f} s with "
+        f"{result.workers} worker{'s' if result.workers != 1 else ''}",
+        file=out,
+    )
+    print(f"output folder: {folder}", file=out)
     return EXIT_OK
 
 
