@@ -11,7 +11,8 @@ import json
 import os
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,24 +81,34 @@ class Results:
 
     def write(self, directory: str | Path, writers: Iterable[Writer] = ()) -> Path:
         """Write trajectory.csv, summary.json and whatever ``writers`` add, all or nothing."""
-        target = Path(directory)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; a run folder is an ordinary one
-        try:
+        with staged_folder(directory) as staging:
             self.write_csv(staging / "trajectory.csv")
             for writer in writers:
                 writer(self, staging)
             self.write_summary(staging / "summary.json")
-            if target.exists():
-                shutil.rmtree(target)
-            staging.rename(target)
-        except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
-            raise
-        return target
+        return Path(directory)
+
+
+@contextmanager
+def staged_folder(directory: str | Path) -> Iterator[Path]:
+    """A temporary sibling folder that replaces ``directory`` only if the block succeeds.
+
+    So a failed write leaves neither a half-written folder nor a damaged earlier one.
+    """
+    target = Path(directory)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; an output folder is an ordinary one
+    try:
+        yield staging
+        if target.exists():
+            shutil.rmtree(target)
+        staging.rename(target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
 
 
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:

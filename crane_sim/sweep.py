@@ -37,8 +37,6 @@ import math
 import multiprocessing
 import os
 import re
-import shutil
-import tempfile
 import time
 import tomllib
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -50,7 +48,7 @@ from typing import Any
 
 import crane_sim
 from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.results import Results
+from crane_sim.results import Results, staged_folder
 from crane_sim.scenario import (
     TOP_LEVEL_KEYS,
     Scenario,
@@ -803,9 +801,7 @@ def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = Fa
     """
     target = Path(folder)
     check_sweep_folder(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
+    with staged_folder(target) as staging:
         write_table(result, staging / CSV_NAME)
         write_figure(result, staging)
         if keep_runs:
@@ -820,12 +816,6 @@ def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = Fa
                 case.results.write(staging / CASES_DIR / name)
         text = json.dumps(sweep_document(result), indent=2, allow_nan=False, ensure_ascii=False)
         (staging / JSON_NAME).write_text(text + "\n", encoding="utf-8")
-        if target.exists():
-            shutil.rmtree(target)
-        staging.rename(target)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
     return target
 
 

@@ -70,3 +70,19 @@ def test_hybrid_control_needs_a_dae_method() -> None:
     scenario = load_scenario(SCENARIOS / "perturbed_offset_damping.toml")
     with pytest.raises(ScenarioError, match=r"solver\.method must be one of bdf1"):
         run(scenario.with_overrides(method="flat"))
+
+
+def test_results_write_is_all_or_nothing(tmp_path) -> None:  # noqa: ANN001
+    results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
+    target = results.write(tmp_path / "run")
+    assert sorted(p.name for p in target.iterdir()) == ["summary.json", "trajectory.csv"]
+    assert target.stat().st_mode & 0o755 == 0o755  # an ordinary folder, not mkdtemp's 0700
+
+    def broken(_results, _folder) -> None:  # noqa: ANN001
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        results.write(tmp_path / "run", writers=[broken])
+    # the earlier folder is intact and no staging folder is left behind
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert (target / "trajectory.csv").stat().st_size > 100_000
