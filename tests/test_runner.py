@@ -72,13 +72,13 @@ def test_hybrid_control_needs_a_dae_method() -> None:
         run(scenario.with_overrides(method="flat"))
 
 
-def test_results_write_is_all_or_nothing(tmp_path) -> None:  # noqa: ANN001
+def test_results_write_is_all_or_nothing(tmp_path) -> None:
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
     target = results.write(tmp_path / "run")
     assert sorted(p.name for p in target.iterdir()) == ["summary.json", "trajectory.csv"]
     assert target.stat().st_mode & 0o755 == 0o755  # an ordinary folder, not mkdtemp's 0700
 
-    def broken(_results, _folder) -> None:  # noqa: ANN001
+    def broken(_results, _folder) -> None:
         raise RuntimeError("disk full")
 
     with pytest.raises(RuntimeError, match="disk full"):
