@@ -199,8 +199,17 @@ def _blueprint(results: Results) -> rrb.Blueprint:
         origin="/",
         contents=["+ /**", "- /plots/**"],
         name="crane",
+        # URDF boxes and cylinders drawn solid (Rerun's default is a wireframe), the grid on the
+        # ground (z = -10.2 m, under the tower's base plate) instead of the girder plane z = 0
+        defaults=[
+            rr.Boxes3D.from_fields(fill_mode="solid"),
+            rr.Cylinders3D.from_fields(fill_mode="solid"),
+        ],
+        line_grid=rrb.LineGrid3D(
+            visible=True, spacing=2.0, plane=rr.components.Plane3D.XY.with_distance(-10.2)
+        ),
         eye_controls=rrb.EyeControls3D(
-            position=(3.0, -11.0, 2.0), look_target=(1.0, 1.5, -4.0), eye_up=(0.0, 0.0, 1.0)
+            position=(13.7, -8.1, 2.9), look_target=(1.8, 1.2, -3.9), eye_up=(0.0, 0.0, 1.0)
         ),
     )
     return rrb.Blueprint(
