@@ -26,7 +26,7 @@ from crane_sim.results import (
     Results,
 )
 from crane_sim.scenario import PlantSpec, Scenario
-from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver
+from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver, partition_condition
 from crane_sim.system import SystemEvaluator
 from crane_sim.trajectory import make_path
 
@@ -119,6 +119,7 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
         ddq = crane.to_paper(along["acceleration"])
     reactions = constraint_reactions(crane, q, dq, ddq, along["output_acceleration"])
     check_motion(crane, t, along["output"], q, reactions[2])
+    stats["partition_condition_max"] = partition_condition(t, along["W"])
     solve_time = time.perf_counter() - start
     stats.update(
         method=solver_spec.method,

@@ -38,6 +38,30 @@ BDF_COEFFICIENTS: dict[int, tuple[float, ...]] = {
 """Fixed-step BDF-k coefficients α_j: Σ_j α_j y_{n+1−j} = Δt y'_{n+1}."""
 
 OUTPUT_AXES = ("x", "y", "z")
+SINGULAR_W_CONDITION = 1e12
+"""The partition block W of (4.2) counts as singular above this condition number."""
+
+
+def partition_condition(t: np.ndarray, w_blocks: np.ndarray, pose: str | None = None) -> float:
+    """Largest condition number of W (4.2) over the samples (N, m, m); raise where it is singular.
+
+    Raises InfeasibleMotionError naming the first time W is singular (or not finite): there the
+    dependent coordinates cannot be solved for, e.g. a zero rope length or θ2 = ±90° for the crane.
+    """
+    finite = np.isfinite(w_blocks).all(axis=(1, 2))
+    cond = np.full(len(w_blocks), np.inf)
+    if finite.any():
+        cond[finite] = np.linalg.cond(w_blocks[finite])
+    bad = np.flatnonzero(~(cond <= SINGULAR_W_CONDITION))
+    if bad.size:
+        i = bad[0]
+        where = f"; pose {pose}" if pose else ""
+        raise InfeasibleMotionError(
+            f"singular partition block W of C = [U, W] (4.2) at t = {t[i]:.4g} s "
+            f"(condition number {cond[i]:.3g}){where}",
+            time=float(t[i]),
+        )
+    return float(cond.max())
 
 
 @dataclass(frozen=True)
@@ -170,12 +194,9 @@ class ServoEquations:
             )
         q0 = solution[: self.n]
         w_block = np.array(self.diagnostics(q0, np.zeros(self.n), solution[self.n :])[0])
-        if np.linalg.cond(w_block) > 1e12:
-            raise InfeasibleMotionError(
-                f"the rest state holding the output at {list(map(float, gamma0))} is singular: "
-                f"W of (4.2) has condition number {np.linalg.cond(w_block):.3g}",
-                time=0.0,
-            )
+        partition_condition(
+            np.zeros(1), w_block[None], f"at rest holding {list(map(float, gamma0))}"
+        )
         return np.concatenate([q0, np.zeros(self.n), solution[self.n :]])
 
 
@@ -279,14 +300,7 @@ class ServoSolver:
         w_block = np.array(eq.diagnostics(iterate[:n], iterate[n : 2 * n], iterate[2 * n :])[0])
         names = self.system.coordinate_names
         pose = ", ".join(f"{names[i]} = {iterate[i]:.4g}" for i in range(eq.n))
-        with np.errstate(invalid="ignore"):
-            cond = np.linalg.cond(w_block) if np.all(np.isfinite(w_block)) else np.inf
-        if not np.isfinite(cond) or cond > 1e12:
-            raise InfeasibleMotionError(
-                f"singular partition block W of C = [U, W] (4.2) at t = {time_fail:.4g} s "
-                f"(condition number {cond:.3g}); pose {pose}",
-                time=time_fail,
-            )
+        partition_condition(np.array([time_fail]), w_block[None], pose)
         finite = np.where(np.isfinite(residual), np.abs(residual), np.inf)
         worst = np.argsort(-finite)[:3]
         failing = "; ".join(f"{eq.equation_names[i]}: {residual[i]:.3g}" for i in worst)

@@ -86,3 +86,11 @@ def test_results_write_is_all_or_nothing(tmp_path) -> None:
     # the earlier folder is intact and no staging folder is left behind
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
     assert (target / "trajectory.csv").stat().st_size > 100_000
+
+
+def test_rope_longer_than_the_hoist_allows_is_out_of_reach() -> None:
+    deep = {"kind": "line", "start": [5, 0, -5], "target": [5, 0, -9.95]}
+    with pytest.raises(
+        InfeasibleMotionError, match=r"out of reach at t = .* l = 9\.\d+ is outside"
+    ):
+        run(scenario_with(deep, "bdf1"))

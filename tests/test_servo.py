@@ -179,3 +179,20 @@ def test_flatness_oracle_also_solves_a_heavier_crane() -> None:
     oracle = FlatnessSolver(heavy).solve(t, reference)
     assert np.abs(heavy.to_paper(result.q) - oracle.q).max() < 1e-9
     np.testing.assert_allclose(result.u[:, 0], [0, 0, -300 * 9.81 * 0.1], atol=1e-9)
+
+
+def test_singular_partition_at_rest_is_reported(crane) -> None:
+    """A zero rope length makes W of (4.2) singular: no dependent coordinates to solve for."""
+    from crane_sim.errors import InfeasibleMotionError
+
+    with pytest.raises(InfeasibleMotionError, match=r"singular partition block W .* t = 0 s"):
+        ServoEquations(crane.system).rest_state(np.array([5.0, 0.0, 0.0]))
+
+
+def test_partition_condition_is_reported_along_the_run(crane) -> None:
+    from crane_sim.servo import partition_condition
+
+    _, _, result = servo(crane, "cylindrical", 1, 0.05)
+    along = ServoEquations(crane.system).evaluate_along(result.q, result.v, result.u)
+    condition = partition_condition(result.t, along["W"])
+    assert 1.0 < condition < 100.0  # well conditioned: l >= 2 m, small swing angles
