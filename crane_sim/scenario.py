@@ -441,6 +441,14 @@ class PlantSpec:
         return self.wind.force(t)
 
 
+def check_name_and_description(name: Any, description: Any) -> None:
+    """``name`` must be a non-empty string and ``description`` a string (scenario and sweep files)."""
+    if not isinstance(name, str) or not name.strip():
+        raise ScenarioError(f"name must be a non-empty string, got {_show(name)}")
+    if not isinstance(description, str):
+        raise ScenarioError(f"description must be a string, got {_show(description)}")
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario: the crane, the prescribed load motion, the solver, the control loop.
@@ -466,10 +474,7 @@ class Scenario:
     source: Path | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ScenarioError(f"name must be a non-empty string, got {_show(self.name)}")
-        if not isinstance(self.description, str):
-            raise ScenarioError(f"description must be a string, got {_show(self.description)}")
+        check_name_and_description(self.name, self.description)
         limit = self.trajectory.duration / 10.0
         if self.solver.dt > limit * (1.0 + 1e-12):
             raise ScenarioError(

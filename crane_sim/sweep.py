@@ -55,6 +55,7 @@ from crane_sim.scenario import (
     _check_keys,
     _one_line,
     _show,
+    check_name_and_description,
     load_scenario,
     parse_scenario,
 )
@@ -238,10 +239,7 @@ class Sweep:
     source: Path | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ScenarioError(f"name must be a non-empty string, got {_show(self.name)}")
-        if not isinstance(self.description, str):
-            raise ScenarioError(f"description must be a string, got {_show(self.description)}")
+        check_name_and_description(self.name, self.description)
         if not isinstance(self.base, Scenario):
             raise ScenarioError(f"base must be a Scenario, got {_show(self.base)}")
         object.__setattr__(self, "grid", _normalise_grid(self.grid))

@@ -211,20 +211,8 @@ def _check_profile(profile: object) -> RestToRestProfile:
 
 
 @dataclass(frozen=True)
-class LinePath:
-    """Straight-line load trajectory, eq. (6.1): gamma_d(t) = gamma_0 + (gamma_f - gamma_0) s(t).
-
-    The paper's maneuver 2. The line must not pass closer than ``min_radius`` to the tower axis
-    (the world z axis); use :class:`CylindricalPath` for start and target on opposite sides.
-
-    Attributes:
-        start: gamma_0 = [x_0, y_0, z_0] [m], z_0 < 0.
-        target: gamma_f = [x_f, y_f, z_f] [m], z_f < 0.
-        profile: the reference function s(t), eq. (6.2).
-        min_radius: least allowed distance of the path from the tower axis [m].
-    """
-
-    kind: ClassVar[str] = "line"
+class _RestToRestPath:
+    """Start, target, profile and tower clearance shared by both path kinds (validated here)."""
 
     start: tuple[float, float, float]
     target: tuple[float, float, float]
@@ -239,7 +227,31 @@ class LinePath:
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "target", target)
         object.__setattr__(self, "min_radius", rmin)
-        _check_line_clearance(start, target, rmin)
+        self._check_clearance()
+
+    def _check_clearance(self) -> None:
+        """Raise TrajectoryError if the path would come too close to the tower axis."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class LinePath(_RestToRestPath):
+    """Straight-line load trajectory, eq. (6.1): gamma_d(t) = gamma_0 + (gamma_f - gamma_0) s(t).
+
+    The paper's maneuver 2. The line must not pass closer than ``min_radius`` to the tower axis
+    (the world z axis); use :class:`CylindricalPath` for start and target on opposite sides.
+
+    Attributes:
+        start: gamma_0 = [x_0, y_0, z_0] [m], z_0 < 0.
+        target: gamma_f = [x_f, y_f, z_f] [m], z_f < 0.
+        profile: the reference function s(t), eq. (6.2).
+        min_radius: least allowed distance of the path from the tower axis [m].
+    """
+
+    kind: ClassVar[str] = "line"
+
+    def _check_clearance(self) -> None:
+        _check_line_clearance(self.start, self.target, self.min_radius)
 
     @cached_property
     def _start(self) -> np.ndarray:
@@ -311,7 +323,7 @@ def _check_line_clearance(
 
 
 @dataclass(frozen=True)
-class CylindricalPath:
+class CylindricalPath(_RestToRestPath):
     """Load trajectory with s(t) imposed on cylindrical coordinates (section 6.1, maneuver 1).
 
     bar_gamma_d(t) = bar_gamma_0 + (bar_gamma_f - bar_gamma_0) s(t) with bar_gamma = [r, phi, z],
@@ -332,19 +344,8 @@ class CylindricalPath:
 
     kind: ClassVar[str] = "cylindrical"
 
-    start: tuple[float, float, float]
-    target: tuple[float, float, float]
-    profile: RestToRestProfile
-    min_radius: float = 0.5
-
-    def __post_init__(self) -> None:
-        start = _point("trajectory.start", self.start)
-        target = _point("trajectory.target", self.target)
-        _check_profile(self.profile)
-        rmin = _min_radius(self.min_radius)
-        object.__setattr__(self, "start", start)
-        object.__setattr__(self, "target", target)
-        object.__setattr__(self, "min_radius", rmin)
+    def _check_clearance(self) -> None:
+        start, target, rmin = self.start, self.target, self.min_radius
         for name, p in (("trajectory.start", start), ("trajectory.target", target)):
             r = math.hypot(p[0], p[1])
             if r < rmin:
