@@ -67,6 +67,8 @@ def _fmt(value: object) -> str:
     """Value as it appears in error messages (arrays shown as lists)."""
     if isinstance(value, np.ndarray):
         return repr(value.tolist())
+    if isinstance(value, tuple):
+        return repr(list(value))
     return repr(value)
 
 
