@@ -687,6 +687,21 @@ def parse_scenario(
     )
 
 
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """The TOML table of ``path`` (a ``what`` file); ScenarioError naming the file otherwise."""
+    if not path.is_file():
+        where = "is a folder, not a file" if path.is_dir() else "not found"
+        raise ScenarioError(f"{what} file {where}: {path}")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: malformed TOML: {_one_line(str(exc))}") from exc
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason})") from exc
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the {what} file: {exc.strerror}") from exc
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario TOML file.
 
@@ -695,18 +710,7 @@ def load_scenario(path: str | Path) -> Scenario:
             invalid key or value; the message starts with the file name.
     """
     path = Path(path).expanduser()
-    if not path.is_file():
-        where = "is a folder, not a file" if path.is_dir() else "not found"
-        raise ScenarioError(f"scenario file {where}: {path}")
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: malformed TOML: {_one_line(str(exc))}") from exc
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason})") from exc
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror}") from exc
+    data = read_toml(path, "scenario")
     resolved = path.resolve()
     try:
         return parse_scenario(data, resolved.parent, path.stem, source=resolved)

@@ -38,7 +38,6 @@ import multiprocessing
 import os
 import re
 import time
-import tomllib
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -58,6 +57,7 @@ from crane_sim.scenario import (
     check_name_and_description,
     load_scenario,
     parse_scenario,
+    read_toml,
 )
 
 __all__ = [
@@ -348,17 +348,7 @@ def load_sweep(path: str | Path) -> Sweep:
             not valid, a grid key or value that a case rejects; the message starts with the file.
     """
     path = Path(path).expanduser()
-    if not path.is_file():
-        where = "is a folder, not a file" if path.is_dir() else "not found"
-        raise ScenarioError(f"sweep file {where}: {path}")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: malformed TOML: {_one_line(str(exc))}") from exc
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason})") from exc
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the sweep file: {exc.strerror}") from exc
+    data = read_toml(path, "sweep")
     try:
         _check_keys(data, "", SWEEP_KEYS)
         raw_base = data.get("base")
@@ -399,8 +389,7 @@ def _derived_in_file(base: Scenario) -> tuple[str, ...]:
     """The derived keys (control.alpha, control.gamma) that the base scenario file leaves out."""
     if base.control is None or base.source is None:
         return ()
-    with base.source.open("rb") as fh:
-        control = tomllib.load(fh).get("control") or {}
+    control = read_toml(base.source, "scenario").get("control") or {}
     return tuple(key for key in DERIVED_KEYS if key.split(".", 1)[1] not in control)
 
 

@@ -30,3 +30,12 @@ def paper_path(kind: str):
 
 def time_grid(dt: float, duration: float = 20.0) -> np.ndarray:
     return np.arange(round(duration / dt) + 1) * dt
+
+
+def one_error_line(stderr: str) -> str:
+    """stderr must be exactly one 'error: ...' line, without a traceback."""
+    assert "Traceback" not in stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("error: ")
+    return lines[0]

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import one_error_line
 
 import crane_sim.runner
 from crane_sim.cli import main
@@ -29,15 +30,6 @@ def write(tmp_path: Path, text: str, name: str = "case.toml") -> Path:
     path = tmp_path / name
     path.write_text(text, encoding="utf-8")
     return path
-
-
-def one_error_line(stderr: str) -> str:
-    """stderr must be exactly one 'error: ...' line, without a traceback."""
-    assert "Traceback" not in stderr
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1, stderr
-    assert lines[0].startswith("error: ")
-    return lines[0]
 
 
 # --------------------------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from conftest import one_error_line
 from matplotlib.image import imread
 
 import crane_sim.runner
@@ -70,14 +71,6 @@ def parsed(cell: str) -> float | str:
         return float(cell)
     except ValueError:
         return cell
-
-
-def one_error_line(stderr: str) -> str:
-    assert "Traceback" not in stderr
-    lines = stderr.strip().splitlines()
-    assert len(lines) == 1, stderr
-    assert lines[0].startswith("error: ")
-    return lines[0]
 
 
 # --------------------------------------------------------------------------------------------------
