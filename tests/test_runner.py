@@ -94,3 +94,12 @@ def test_rope_longer_than_the_hoist_allows_is_out_of_reach() -> None:
         InfeasibleMotionError, match=r"out of reach at t = .* l = 9\.\d+ is outside"
     ):
         run(scenario_with(deep, "bdf1"))
+
+
+def test_package_entry_points_of_the_design_contract(tmp_path) -> None:
+    import crane_sim
+
+    results = crane_sim.run(crane_sim.load_scenario(SCENARIOS / "maneuver2_line.toml"))
+    assert isinstance(results, crane_sim.Results)
+    results.write(tmp_path / "m2")
+    assert (tmp_path / "m2" / "trajectory.csv").is_file()
