@@ -44,6 +44,42 @@ def find_compiler() -> str | None:
     return None
 
 
+def check_buffers(
+    n: int, n_z: int, n_ref: int, order: int, n_steps: int, arrays: dict[str, np.ndarray | None]
+) -> None:
+    """The stepper writes through raw pointers: every array must have exactly the shape it assumes.
+
+    ``arrays`` holds ref (n_steps, n_ref), weight (n_z,), z (n_steps + 1, n_z), q_hist and v_hist
+    (order, n), z_before (n_z,) or None — all float64 and C-contiguous.
+    """
+    expected = {
+        "ref": (n_steps, n_ref),
+        "weight": (n_z,),
+        "z": (n_steps + 1, n_z),
+        "q_hist": (order, n),
+        "v_hist": (order, n),
+        "z_before": (n_z,),
+    }
+    for name, shape in expected.items():
+        array = arrays.get(name)
+        if array is None and name == "z_before":
+            continue
+        if (
+            not isinstance(array, np.ndarray)
+            or array.shape != shape
+            or array.dtype != np.float64
+            or not array.flags.c_contiguous
+        ):
+            got = (
+                "missing"
+                if array is None
+                else f"{getattr(array, 'shape', '?')} {getattr(array, 'dtype', type(array))}"
+            )
+            raise ValueError(
+                f"stepper buffer {name} must be C-contiguous float64 {shape}, got {got}"
+            )
+
+
 @dataclass
 class StepOutcome:
     """What the stepper reports: the failed step (−1 if none), its status, per-step Newton data."""
@@ -117,6 +153,10 @@ class NativeStepper:
     ) -> StepOutcome:
         """Advance len(ref) steps; z[0] is the current state, rows 1.. are written. In place."""
         n_steps = ref.shape[0]
+        check_buffers(self.n, self.n_z, self.n_ref, len(alpha) - 1, n_steps, {
+            "ref": ref, "weight": weight, "z": z, "q_hist": q_hist, "v_hist": v_hist,
+            "z_before": z_before,
+        })  # fmt: skip
         iterations = np.zeros(n_steps, dtype=np.int32)
         residual = np.zeros(n_steps)
         status = np.zeros(n_steps, dtype=np.int32)
@@ -154,6 +194,8 @@ class PreparedStep:
         self.residual_norm = np.zeros(1)
         self.status = np.zeros(1, dtype=np.int32)
         self._alpha_array = np.asarray(alpha, dtype=float)
+        check_buffers(stepper.n, stepper.n_z, stepper.n_ref, len(alpha) - 1, 1,
+                      {**buffers, "weight": weight})  # fmt: skip
         if isinstance(stepper, NativeStepper):
             self._call = stepper.raw_call(
                 len(alpha) - 1, dt, self._alpha_array, weight, tol, max_iter, buffers,
@@ -214,7 +256,11 @@ class PythonStepper:
                     break
                 z[step + 1] += dz
                 iterations[step] = it
-                if np.max(weight * np.abs(dz) / (1 + np.abs(z[step + 1]))) <= tol:
+                size = np.max(weight * np.abs(dz) / (1 + np.abs(z[step + 1])))
+                if not np.isfinite(size):
+                    status = 3
+                    break
+                if size <= tol:
                     status = 0
                     break
             if status:

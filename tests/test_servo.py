@@ -196,3 +196,47 @@ def test_partition_condition_is_reported_along_the_run(crane) -> None:
     along = ServoEquations(crane.system).evaluate_along(result.q, result.v, result.u)
     condition = partition_condition(result.t, along["W"])
     assert 1.0 < condition < 100.0  # well conditioned: l >= 2 m, small swing angles
+
+
+def toy_stepper(residual):
+    """A compiled stepper for a 1-coordinate toy residual r(z) with z = [q, v, u]."""
+    import casadi as ca
+
+    from crane_sim.codegen import make_stepper
+
+    z, p = ca.SX.sym("z", 3), ca.SX.sym("p", 1 + 2 + 9)
+    r = residual(z)
+    fn = ca.Function("servo_residual", [z, p], [r, ca.densify(ca.jacobian(r, z))])
+    return make_stepper(fn, 1, 3, 9)
+
+
+@pytest.mark.parametrize(
+    ("residual", "status"),
+    [
+        # finite residual, Jacobian 2e-300 I: the update overflows to inf
+        (lambda z: 1e10 + 2e-300 * z, 3),
+        # rank-deficient Jacobian
+        (lambda z: __import__("casadi").vertcat(z[0] + z[1] - 1, z[0] + z[1] - 2, z[2]), 2),
+    ],
+)
+def test_stepper_never_reports_a_non_finite_or_singular_step_as_converged(residual, status) -> None:
+    stepper = toy_stepper(residual)
+    z = np.zeros((2, 3))
+    hist = np.zeros((1, 1))
+    outcome = stepper.run(
+        (1.0, -1.0), 0.01, np.zeros((1, 9)), np.ones(3), 1e-10, 5, None, z, hist, hist.copy()
+    )
+    assert outcome.failed_step == 0
+    assert outcome.status == status
+
+
+def test_stepper_rejects_buffers_of_the_wrong_shape(crane) -> None:
+    stepper = ServoEquations(crane.system).stepper
+    z = np.zeros((3, 13))  # two steps of room for one step of reference
+    with pytest.raises(
+        ValueError, match=r"stepper buffer z must be C-contiguous float64 \(2, 13\)"
+    ):
+        stepper.run(
+            (1.0, -1.0), 0.01, np.zeros((1, 9)), np.ones(13), 1e-10, 5, None, z,
+            np.zeros((1, 5)), np.zeros((1, 5)),
+        )  # fmt: skip

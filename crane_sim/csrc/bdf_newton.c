@@ -21,8 +21,13 @@ typedef long long int casadi_int;
 int servo_residual(const double** arg, double** res, casadi_int* iw, double* w, int mem);
 int servo_residual_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
 
-/* Solve A x = b in place (A column-major n x n, overwritten by its LU factors). 0 if regular. */
+/* Solve A x = b in place (A column-major n x n, overwritten by its LU factors). 0 if regular:
+ * a pivot below 1e-14 of the largest entry of A counts as singular (relative, because the
+ * entries of the iteration matrix scale with 1/dt^2). */
 static int lu_solve(int n, double* a, double* b) {
+  double largest = 0.0;
+  for (int i = 0; i < n * n; ++i) if (fabs(a[i]) > largest) largest = fabs(a[i]);
+  double tiny = 1e-14 * largest;
   for (int k = 0; k < n; ++k) {
     int p = k;
     double best = fabs(a[k + k * n]);
@@ -30,7 +35,7 @@ static int lu_solve(int n, double* a, double* b) {
       double v = fabs(a[i + k * n]);
       if (v > best) { best = v; p = i; }
     }
-    if (!(best > 1e-300)) return 1;
+    if (!(best > tiny)) return 1;
     if (p != k) {
       for (int j = 0; j < n; ++j) {
         double t = a[k + j * n]; a[k + j * n] = a[p + j * n]; a[p + j * n] = t;
@@ -110,8 +115,9 @@ int servo_bdf_run(int nq, int nz, int n_ref, int n_steps, int order, double dt,
       for (int i = 0; i < nz; ++i) {
         znew[i] += r[i];
         double sc = weight[i] * fabs(r[i]) / (1.0 + fabs(znew[i]));
-        if (sc > dz) dz = sc;
+        if (!(sc <= dz)) dz = sc; /* a NaN update makes dz NaN: never "converged" */
       }
+      if (!isfinite(dz)) { st = 3; break; }
       ++it;
       if (dz <= tol) { st = 0; break; }
     }
