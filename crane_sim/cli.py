@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import crane_sim
 from crane_sim.errors import CraneSimError, ScenarioError
+from crane_sim.results import RUN_FILES, OutputFolderError, check_replaceable
 from crane_sim.scenario import SOLVER_METHODS, Scenario, load_scenario
 
 if TYPE_CHECKING:
@@ -41,18 +42,11 @@ SCENARIOS_DIR = Path(crane_sim.__file__).resolve().parent.parent / "scenarios"
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
-RUN_FILES = frozenset({"trajectory.csv", "summary.json", "figures", "recording.rrd"})
-"""What a run folder holds; only such a folder may be replaced by a new run."""
-
 METHOD_NAMES = {
     "flat": "closed form (differential flatness)",
     "bdf1": "backward Euler, scheme (5.1)",
     **{f"bdf{k}": f"BDF-{k}" for k in range(2, 6)},
 }
-
-
-class OutputFolderError(CraneSimError):
-    """The output folder cannot be used (it is a file, or holds something that is not a run)."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -469,7 +463,6 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
 def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     from crane_sim.sweep import (
-        SweepFolderError,
         check_sweep_folder,
         format_table,
         load_sweep,
@@ -481,12 +474,9 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     source = args.source = resolve_sweep(args.sweep)
     sweep = load_sweep(source)
     folder = args.out if args.out is not None else Path("runs") / _folder_name(sweep.name)
-    try:
-        check_sweep_folder(folder)  # before running: fail fast, write nothing
-        result = run_sweep(sweep, workers=args.workers, progress=not args.quiet)
-        write_sweep(result, folder, keep_runs=args.keep_runs)
-    except SweepFolderError as exc:
-        raise OutputFolderError(str(exc)) from exc
+    check_sweep_folder(folder)  # before running: fail fast, write nothing
+    result = run_sweep(sweep, workers=args.workers, progress=not args.quiet)
+    write_sweep(result, folder, keep_runs=args.keep_runs)
     if args.quiet:
         print(folder, file=out)
         return EXIT_OK
@@ -518,25 +508,8 @@ def _folder_name(name: str) -> str:
 
 
 def _check_output_folder(folder: Path) -> None:
-    """Refuse to let a run replace anything but an earlier run folder (or the current folder)."""
-    if not folder.exists():
-        if folder.parent.exists() and not folder.parent.is_dir():
-            raise OutputFolderError(f"--out {folder}: {folder.parent} is a file, not a folder")
-        return
-    if not folder.is_dir():
-        raise OutputFolderError(f"--out {folder}: a file of that name exists; choose another DIR")
-    resolved, cwd = folder.resolve(), Path.cwd().resolve()
-    if resolved == cwd or resolved in cwd.parents:
-        raise OutputFolderError(
-            f"--out {folder}: refusing to replace the current folder or one that contains it"
-        )
-    entries = {p.name for p in folder.iterdir()}
-    if entries and ("summary.json" not in entries or not entries <= RUN_FILES):
-        others = ", ".join(sorted(entries - RUN_FILES)) or "no summary.json"
-        raise OutputFolderError(
-            f"--out {folder}: the folder exists and is not a crane-sim run folder ({others}); "
-            "a run replaces its output folder, so choose another DIR or empty this one"
-        )
+    """Refuse, before solving, to let a run replace anything but an earlier run folder."""
+    check_replaceable(folder, RUN_FILES, "summary.json", "run")
 
 
 def _writers(args: argparse.Namespace) -> list[tuple[str, Callable[[Results, Path], None]]]:

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from crane_sim.errors import CraneSimError
+
 STATE_COLUMNS = ("phi", "s", "l", "theta1", "theta2", "dphi", "ds", "dl", "dtheta1", "dtheta2")
 INPUT_COLUMNS = ("M_b", "F", "M_w")
 LOAD_COLUMNS = ("x", "y", "z", "x_ref", "y_ref", "z_ref", "tension")
@@ -28,6 +30,40 @@ CLOSED_LOOP_COLUMNS = ("M_b_ff", "F_ff", "M_w_ff", "ex", "ey", "ez")
 """Columns a closed-loop run adds (feedforward inputs, load error e = actual − reference)."""
 
 Writer = Callable[["Results", Path], None]
+
+RUN_FILES = frozenset({"trajectory.csv", "summary.json", "figures", "recording.rrd"})
+"""What a run folder holds; only such a folder (or an empty one) may be replaced by a new run."""
+
+
+class OutputFolderError(CraneSimError):
+    """The output folder cannot be used: a file, the current folder, or not an earlier output."""
+
+
+def check_replaceable(folder: str | Path, files: frozenset[str], marker: str, what: str) -> None:
+    """Refuse to let an output replace anything but an earlier output of its kind.
+
+    ``folder`` may be missing, empty, or hold only ``files`` including ``marker`` (an earlier
+    ``what`` folder). It may not be a file, the current folder or one that contains it.
+    """
+    folder = Path(folder)
+    if not folder.exists():
+        if folder.parent.exists() and not folder.parent.is_dir():
+            raise OutputFolderError(f"output folder {folder}: {folder.parent} is a file")
+        return
+    if not folder.is_dir():
+        raise OutputFolderError(f"output folder {folder}: a file of that name exists")
+    resolved, cwd = folder.resolve(), Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents:
+        raise OutputFolderError(
+            f"output folder {folder}: refusing to replace the current folder or one that contains it"
+        )
+    entries = {p.name for p in folder.iterdir()}
+    if entries and (marker not in entries or not entries <= files):
+        others = ", ".join(sorted(entries - files)) or f"no {marker}"
+        raise OutputFolderError(
+            f"output folder {folder} exists and is not a crane-sim {what} folder ({others}); "
+            f"a {what} replaces its output folder, so choose another folder or empty this one"
+        )
 
 
 @dataclass
@@ -80,7 +116,12 @@ class Results:
         path.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n")
 
     def write(self, directory: str | Path, writers: Iterable[Writer] = ()) -> Path:
-        """Write trajectory.csv, summary.json and whatever ``writers`` add, all or nothing."""
+        """Write trajectory.csv, summary.json and whatever ``writers`` add, all or nothing.
+
+        An existing ``directory`` is replaced only if it is empty or an earlier run folder;
+        anything else raises OutputFolderError and is left untouched.
+        """
+        check_replaceable(directory, RUN_FILES, "summary.json", "run")
         with staged_folder(directory) as staging:
             self.write_csv(staging / "trajectory.csv")
             for writer in writers:

@@ -47,7 +47,7 @@ from typing import Any
 
 import crane_sim
 from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.results import Results, staged_folder
+from crane_sim.results import Results, check_replaceable, staged_folder
 from crane_sim.scenario import (
     TOP_LEVEL_KEYS,
     Scenario,
@@ -66,7 +66,6 @@ __all__ = [
     "SWEEPS_DIR",
     "CaseResult",
     "Sweep",
-    "SweepFolderError",
     "SweepResult",
     "check_sweep_folder",
     "format_table",
@@ -107,10 +106,6 @@ TIMING_COLUMN = "wall_time_s"
 """The last column of sweep.csv, and the only one that differs between two runs of a sweep."""
 
 _GREEK = {"control.beta": "β", "control.alpha": "α", "control.gamma": "γ"}
-
-
-class SweepFolderError(CraneSimError):
-    """The output folder cannot be used (it is a file, or holds something that is not a sweep)."""
 
 
 # --------------------------------------------------------------------------------------------------
@@ -701,30 +696,8 @@ def _case_folder(case_id: str) -> str:
 
 
 def check_sweep_folder(folder: str | Path) -> None:
-    """Refuse to let a sweep replace anything but an earlier sweep folder (or the current folder).
-
-    Raises:
-        SweepFolderError: the folder is a file, contains the current folder, or holds other files.
-    """
-    folder = Path(folder)
-    if not folder.exists():
-        if folder.parent.exists() and not folder.parent.is_dir():
-            raise SweepFolderError(f"--out {folder}: {folder.parent} is a file, not a folder")
-        return
-    if not folder.is_dir():
-        raise SweepFolderError(f"--out {folder}: a file of that name exists; choose another DIR")
-    resolved, cwd = folder.resolve(), Path.cwd().resolve()
-    if resolved == cwd or resolved in cwd.parents:
-        raise SweepFolderError(
-            f"--out {folder}: refusing to replace the current folder or one that contains it"
-        )
-    entries = {p.name for p in folder.iterdir()}
-    if entries and (JSON_NAME not in entries or not entries <= SWEEP_FILES):
-        others = ", ".join(sorted(entries - SWEEP_FILES)) or f"no {JSON_NAME}"
-        raise SweepFolderError(
-            f"--out {folder}: the folder exists and is not a crane-sim sweep folder ({others}); "
-            "a sweep replaces its output folder, so choose another DIR or empty this one"
-        )
+    """Refuse to let a sweep replace anything but an earlier sweep folder (OutputFolderError)."""
+    check_replaceable(folder, SWEEP_FILES, JSON_NAME, "sweep")
 
 
 def write_table(result: SweepResult, path: Path) -> None:
@@ -784,7 +757,7 @@ def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = Fa
     earlier sweep folder only) at the end.
 
     Raises:
-        SweepFolderError: ``folder`` exists and is not a sweep folder.
+        OutputFolderError: ``folder`` exists and is not a sweep folder.
     """
     target = Path(folder)
     check_sweep_folder(target)

@@ -103,3 +103,19 @@ def test_package_entry_points_of_the_design_contract(tmp_path) -> None:
     assert isinstance(results, crane_sim.Results)
     results.write(tmp_path / "m2")
     assert (tmp_path / "m2" / "trajectory.csv").is_file()
+
+
+def test_results_write_never_replaces_a_folder_that_is_not_a_run(tmp_path, monkeypatch) -> None:
+    from crane_sim.results import OutputFolderError
+
+    results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
+    keep = tmp_path / "keep"
+    keep.mkdir()
+    (keep / "notes.txt").write_text("mine")
+    with pytest.raises(OutputFolderError, match=r"not a crane-sim run folder \(notes\.txt\)"):
+        results.write(keep)
+    assert (keep / "notes.txt").read_text() == "mine"
+    monkeypatch.chdir(keep)
+    with pytest.raises(OutputFolderError, match="refusing to replace the current folder"):
+        results.write(".")
+    assert (keep / "notes.txt").exists()
