@@ -19,10 +19,15 @@ import numpy as np
 from crane_sim.codegen import PreparedStep
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, SolverError
 from crane_sim.plant import Plant
+from crane_sim.results import Results
 from crane_sim.servo import BDF_COEFFICIENTS, ServoSolver
 
 DIVERGENCE_LIMIT_M = 2.0
 """A load error larger than this [m] means the loop has diverged."""
+CONTROL_DIVERGENCE_FACTOR = 1000.0
+"""An input beyond this many times the feedforward's peak of that input means the loop diverged
+(each peak floored at 1 % of the largest, for inputs the feedforward hardly uses). Large enough
+for the brief torque peaks of a high-gain loop that recovers (about 200x at β = 50)."""
 
 
 @dataclass(frozen=True)
@@ -139,13 +144,19 @@ class ClosedLoopResult:
 
 
 class ClosedLoopError(CraneSimError):
-    """The loop stopped (diverged, non-finite control, joint limit, Newton); ``partial`` keeps the
-    samples computed up to then."""
+    """The loop stopped (diverged, non-finite control, joint limit, Newton).
+
+    Attributes:
+        time: when it stopped [s].
+        partial: the samples up to then; the last one has its state and error but no input (NaN).
+        results: the same as :class:`~crane_sim.results.Results`, set by the runner.
+    """
 
     def __init__(self, message: str, time: float, partial: ClosedLoopResult) -> None:
         super().__init__(message)
         self.time = time
         self.partial = partial
+        self.results: Results | None = None
 
 
 def _check_sample(
@@ -195,6 +206,8 @@ def simulate(
         step_times=np.zeros(max(count - 1, 0) if controller else 0), wall_time=0.0,
     )  # fmt: skip
     q, v = q0.copy(), np.zeros(n)
+    peaks = np.abs(feedforward).max(axis=1)
+    input_limit = CONTROL_DIVERGENCE_FACTOR * np.maximum(peaks, 0.01 * peaks.max())
     start = time.perf_counter()
     for i in range(count):
         load, load_velocity = plant.output(q, v)
@@ -222,10 +235,20 @@ def simulate(
             bad = [name for name, value in zip(plant.system.input_names, u, strict=True)
                    if not np.isfinite(value)]  # fmt: skip
             reason = f"non-finite control at t = {t[i]:.4g} s: {', '.join(bad)}"
+        elif reason is None and np.any(np.abs(u) > input_limit):
+            k = int(np.argmax(np.abs(u) / input_limit))
+            reason = (
+                f"control diverged at t = {t[i]:.4g} s: {plant.system.input_names[k]} = "
+                f"{u[k]:.4g} exceeds {CONTROL_DIVERGENCE_FACTOR:g}x the feedforward's peak "
+                f"({input_limit[k] / CONTROL_DIVERGENCE_FACTOR:.4g})"
+            )
         if reason is not None:
+            # the stopped sample keeps its measured state and error; no input was applied there
+            result.u_ff[:, i] = u_ff
+            result.u[:, i] = np.nan
+            result.acceleration[:, i] = np.nan
             result.wall_time = time.perf_counter() - start
-            partial = result.truncated(i + 1 if i else 1, reason)
-            raise ClosedLoopError(reason, float(t[i]), partial)
+            raise ClosedLoopError(reason, float(t[i]), result.truncated(i + 1, reason))
         result.u[:, i], result.u_ff[:, i] = u, u_ff
         result.acceleration[:, i] = plant.acceleration(float(t[i]), q, v, u)
         if not last:

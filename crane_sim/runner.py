@@ -133,12 +133,22 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
     )  # fmt: skip
 
 
-def _input_figures(u: np.ndarray) -> dict[str, float]:
+def _finite_extreme(values: np.ndarray, extreme) -> float | None:
+    """``extreme`` (np.min / np.max) of the finite values, None if there are none.
+
+    NaN marks the stopped sample of a closed loop, which had no input applied.
+    """
+    finite = values[np.isfinite(values)]
+    return float(extreme(finite)) if finite.size else None
+
+
+def _input_figures(u: np.ndarray) -> dict[str, float | None]:
+    """Input peaks and the range of M_w."""
     return {
-        "peak_abs_M_b": float(np.abs(u[0]).max()),
-        "peak_abs_F": float(np.abs(u[1]).max()),
-        "M_w_min": float(u[2].min()),
-        "M_w_max": float(u[2].max()),
+        "peak_abs_M_b": _finite_extreme(np.abs(u[0]), np.max),
+        "peak_abs_F": _finite_extreme(np.abs(u[1]), np.max),
+        "M_w_min": _finite_extreme(u[2], np.min),
+        "M_w_max": _finite_extreme(u[2], np.max),
     }
 
 
@@ -212,7 +222,10 @@ def _closed_loop_results(
     summary = _summary(scenario, sol, wall)
     summary["feedforward_inputs"] = summary["inputs"]
     summary["inputs"] = _input_figures(loop.u)  # what the plant received
-    summary["tension"] = {"min_N": float(reactions[2].min()), "max_N": float(reactions[2].max())}
+    summary["tension"] = {
+        "min_N": _finite_extreme(reactions[2], np.min),
+        "max_N": _finite_extreme(reactions[2], np.max),
+    }
     abs_error = np.abs(loop.error)
     summary["closed_loop"] = {
         "mode": scenario.control.mode if scenario.control else "open_loop",
@@ -233,11 +246,6 @@ def _closed_loop_results(
 
 
 def _run_with_plant(scenario: Scenario, start: float) -> Results:
-    if scenario.closed_loop and scenario.solver.method == "flat":
-        raise ScenarioError(
-            "control.mode = 'hybrid' needs an inverse model to advance: solver.method must be "
-            "one of bdf1 … bdf5, got 'flat'"
-        )
     model = CraneModel.from_parameters(scenario.crane)
     sol = solve_inverse(scenario, model)
     crane = plant_crane(scenario)

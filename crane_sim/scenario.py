@@ -219,7 +219,8 @@ class SolverSpec:
         method: "flat" (closed form, differential flatness) or "bdf1" (backward Euler, the
             paper's scheme 5.1) ... "bdf5".
         dt: time step Δt [s]; must be > 0 and <= trajectory.duration / 10 (checked by Scenario).
-        tol: Newton tolerance on the residual.
+        tol: Newton tolerance: bound on the last update, relative to (1 + |z_i|), weighted 1 for q,
+            dt for v and dt² for u.
         max_iter: maximum Newton iterations per step.
     """
 
@@ -480,6 +481,11 @@ class Scenario:
             raise ScenarioError(
                 f"solver.dt = {self.solver.dt:g} is too large: must be <= trajectory.duration / 10"
                 f" = {limit:g} s"
+            )
+        if self.closed_loop and self.solver.method == "flat":
+            raise ScenarioError(
+                "control.mode = 'hybrid' needs an inverse model to advance in the loop: "
+                "solver.method must be one of bdf1 … bdf5, got 'flat'"
             )
         if self.source is not None:
             object.__setattr__(self, "source", Path(self.source))

@@ -209,7 +209,7 @@ class ServoResult:
         q, v: coordinates and velocities, shape (n, N + 1).
         u: control inputs (feedforward), shape (n_u, N + 1); u[:, 0] is the rest control.
         iterations: Newton iterations per step, shape (N,).
-        residual_norm: max |r| at the last Newton iterate per step, shape (N,).
+        residual_norm: max |r| per step, evaluated before the last Newton update, shape (N,).
         wall_time: seconds spent in the stepper.
     """
 
@@ -242,18 +242,23 @@ class ServoSolver:
         eq, dt = self.equations, self.options.dt
         return np.concatenate([np.ones(eq.n), np.full(eq.n, dt), np.full(eq.n_u, dt**2)])
 
-    def solve(
-        self, t: np.ndarray, gamma: np.ndarray, ddgamma: np.ndarray, z0: np.ndarray | None = None
-    ) -> ServoResult:
+    def solve(self, t: np.ndarray, gamma: np.ndarray, ddgamma: np.ndarray) -> ServoResult:
         """Advance (5.1) over the grid ``t`` (uniform, step options.dt) for γ_d, γ̈_d of shape (3, N+1).
 
-        The motion starts from the consistent rest state under γ_d(t0) unless ``z0`` is given; the
-        BDF history before t0 is that rest state (exact for a rest-to-rest path starting at rest).
+        The motion starts from the consistent rest state under γ_d(t0); the BDF history before t0
+        is that rest state (exact for a rest-to-rest path starting at rest).
         """
         opts, eq = self.options, self.equations
+        steps = np.diff(t)
+        if t.size < 2 or not np.allclose(steps, opts.dt, rtol=1e-9, atol=0.0):
+            raise ValueError(
+                f"the time grid must be uniform with step options.dt = {opts.dt} s; got steps "
+                f"between {steps.min() if steps.size else 'none'} and "
+                f"{steps.max() if steps.size else 'none'} s"
+            )
         n_steps = t.size - 1
         z = np.empty((n_steps + 1, eq.n_z))
-        z[0] = eq.rest_state(gamma[:, 0]) if z0 is None else z0
+        z[0] = eq.rest_state(gamma[:, 0])
         ref = np.zeros((n_steps, eq.n_ref))
         ref[:, 0:3] = gamma[:, 1:].T
         ref[:, 3:6] = ddgamma[:, 1:].T
@@ -297,10 +302,16 @@ class ServoSolver:
         )
         residual = np.array(eq.residual(iterate, params)).ravel()
         n = eq.n
-        w_block = np.array(eq.diagnostics(iterate[:n], iterate[n : 2 * n], iterate[2 * n :])[0])
         names = self.system.coordinate_names
         pose = ", ".join(f"{names[i]} = {iterate[i]:.4g}" for i in range(eq.n))
-        partition_condition(np.array([time_fail]), w_block[None], pose)
+        model = self.system.model
+        q_fail = iterate[:n]
+        plausible = np.all(np.isfinite(iterate)) and np.all(
+            (q_fail >= model.lowerPositionLimit) & (q_fail <= model.upperPositionLimit)
+        )
+        if plausible:  # a diverged iterate says nothing about W at the true solution
+            w_block = np.array(eq.diagnostics(q_fail, iterate[n : 2 * n], iterate[2 * n :])[0])
+            partition_condition(np.array([time_fail]), w_block[None], pose)
         finite = np.where(np.isfinite(residual), np.abs(residual), np.inf)
         worst = np.argsort(-finite)[:3]
         failing = "; ".join(f"{eq.equation_names[i]}: {residual[i]:.3g}" for i in worst)

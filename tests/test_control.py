@@ -135,3 +135,22 @@ def test_non_finite_control_is_named(perturbed, monkeypatch) -> None:
     monkeypatch.setattr(HybridController, "step", broken)
     with pytest.raises(ClosedLoopError, match=r"non-finite control at t = 0\.1 s: M_b, F, M_w"):
         run(perturbed)
+
+
+def test_stopped_sample_has_no_input_and_the_summary_stays_finite(perturbed) -> None:
+    wild = replace(perturbed, control=ControlSpec(mode="hybrid", beta=3000.0))
+    with pytest.raises(ClosedLoopError, match=r"control diverged at t = [0-9.]+ s: M_\w") as err:
+        run(wild)
+    partial = err.value.results
+    for name in ("M_b", "F", "M_w", "tension"):
+        assert np.isnan(partial[name][-1]) and np.all(np.isfinite(partial[name][:-1]))
+    assert np.isfinite(partial["M_b_ff"][-1]) and np.isfinite(partial["ez"][-1])
+    inputs = partial.summary["inputs"]
+    assert inputs["M_w_max"] == pytest.approx(np.nanmax(partial["M_w"]))
+
+
+def test_hybrid_with_bdf5_in_the_wind_is_stopped_as_diverging_control() -> None:
+    """BDF-5 in the loop narrows the stable gains: at β = 30 the wind case blows up in M_b."""
+    scenario = load_scenario(SCENARIOS / "wind_gust.toml").with_overrides(method="bdf5")
+    with pytest.raises(ClosedLoopError, match=r"control diverged at t = 2\.\d+ s"):
+        run(scenario)

@@ -240,3 +240,10 @@ def test_stepper_rejects_buffers_of_the_wrong_shape(crane) -> None:
             (1.0, -1.0), 0.01, np.zeros((1, 9)), np.ones(13), 1e-10, 5, None, z,
             np.zeros((1, 5)), np.zeros((1, 5)),
         )  # fmt: skip
+
+
+def test_time_grid_must_match_the_step(crane) -> None:
+    t = time_grid(0.02, duration=2.0)
+    reference = paper_path("cylindrical").reference(t)
+    with pytest.raises(ValueError, match=r"uniform with step options\.dt = 0\.01"):
+        ServoSolver(crane.system, ServoOptions(dt=0.01)).solve(t, reference[0], reference[2])
