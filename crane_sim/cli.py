@@ -497,8 +497,7 @@ def _spawn_viewer(path: Path) -> None:
     """Open the written recording in a detached Rerun viewer (or say how to, without a display)."""
     from crane_sim import viz
 
-    opener = getattr(viz, "open_viewer", None) or viz._open_viewer
-    opener(path)
+    viz.open_viewer(path)
 
 
 def _folder_name(name: str) -> str:

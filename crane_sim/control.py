@@ -78,12 +78,6 @@ class HybridController:
         self._started = False
         self._n = eq.n
         self.integral = np.zeros(3)
-        self.initial_input = z0[2 * eq.n :].copy()
-
-    @property
-    def model_state(self) -> np.ndarray:
-        """z_n = [q, v, u] of the inverse model after the last step."""
-        return self._buffers["z"][0].copy()
 
     def step(self, n: int, error: np.ndarray, error_rate: np.ndarray) -> np.ndarray:
         """u_{n+1}, to hold on [t_n, t_{n+1}], from the errors c, ċ measured at t_n."""

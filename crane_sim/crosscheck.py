@@ -34,6 +34,7 @@ import pinocchio as pin
 
 from crane_sim.model import LOAD_FRAME, CraneModel
 from crane_sim.plant import Plant, PlantOptions
+from crane_sim.system import mass_matrix
 
 if TYPE_CHECKING:
     import mujoco
@@ -291,8 +292,7 @@ def dynamics_agreement(crane: CraneModel, count: int = 20, seed: int = 0) -> Dyn
     plant = Plant(crane.system)
     worst = np.zeros(3)
     for q, v, u in zip(*random_states(crane, count, seed), strict=True):
-        mass = pin.crba(model, data, q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
+        mass = mass_matrix(model, data, q)
         bias = pin.nonLinearEffects(model, data, q, v)
         accel = plant.acceleration(0.0, q, v, u)
         tau = crane.system.actuation.T @ u

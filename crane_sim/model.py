@@ -184,7 +184,3 @@ class CraneEvaluator:
     def load_bias_acceleration(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Ċ q̇, so that the load acceleration is C q̈ + Ċ q̇ (eq. 3.2)."""
         return self._numeric.output_bias_acceleration(self.crane.to_pin(q), self.crane.to_pin(dq))
-
-    def generalized_damping(self, dq: np.ndarray) -> np.ndarray:
-        """Damping forces −[D_φ φ̇, D_s ṡ, (D_α/r_w²) l̇, 0, 0] of eq. (2.1) mapped to q."""
-        return -self.crane.damping_vector * np.asarray(dq, dtype=float)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from crane_sim.system import ServoSystem
+from crane_sim.system import ServoSystem, mass_matrix
 
 ForceFunction = Callable[[float], np.ndarray]
 """Time [s] -> force on the output point [N], shape (3,)."""
@@ -90,6 +90,5 @@ class Plant:
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Kinetic (armature included) plus gravitational potential energy [J]."""
-        mass = pin.crba(self._model, self._data, q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
+        mass = mass_matrix(self._model, self._data, q)
         return 0.5 * v @ mass @ v + pin.computePotentialEnergy(self._model, self._data, q)

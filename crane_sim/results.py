@@ -150,9 +150,3 @@ def staged_folder(directory: str | Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
-
-
-def read_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a trajectory.csv back into name -> column."""
-    data = np.genfromtxt(path, delimiter=",", names=True)
-    return {name: np.asarray(data[name]) for name in data.dtype.names}

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from crane_sim.control import ClosedLoopError, ClosedLoopResult, Gains, HybridController, simulate
-from crane_sim.errors import ScenarioError
+from crane_sim.errors import InfeasibleMotionError, ScenarioError
 from crane_sim.feasibility import check_motion
 from crane_sim.flatness import FlatnessSolver
 from crane_sim.model import CraneModel
@@ -83,7 +83,29 @@ def preflight(scenario: Scenario, crane: CraneModel | None = None) -> None:
     or a coordinate outside its joint limits, before any DAE solver can diverge on such a path.
     """
     crane = crane or CraneModel.from_parameters(scenario.crane)
-    FlatnessSolver(crane).motion(*reference_path(scenario))
+    t, reference = reference_path(scenario)
+    FlatnessSolver(crane).motion(t, reference)
+    if scenario.plant is not None:
+        real = plant_crane(scenario)
+        q0 = plant_start(scenario, real, reference)
+        model = real.system.model
+        outside = np.flatnonzero((q0 < model.lowerPositionLimit) | (q0 > model.upperPositionLimit))
+        if outside.size:
+            i = outside[0]
+            raise InfeasibleMotionError(
+                f"the plant starts outside its joint limits (plant.initial_offset = "
+                f"{list(scenario.plant.initial_offset)}): {real.system.coordinate_names[i]} = "
+                f"{q0[i]:.4g} outside [{model.lowerPositionLimit[i]:.4g}, "
+                f"{model.upperPositionLimit[i]:.4g}]",
+                time=0.0,
+            )
+
+
+def plant_start(scenario: Scenario, crane: CraneModel, reference: np.ndarray) -> np.ndarray:
+    """The real crane at rest with its load at γ_d(0) + plant.initial_offset (Pinocchio order)."""
+    spec = scenario.plant or PlantSpec()
+    start_point = reference[0][:, 0] + np.asarray(spec.initial_offset)
+    return ServoEquations(crane.system).rest_state(start_point)[: crane.system.nv]
 
 
 def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> InverseSolution:
@@ -220,6 +242,10 @@ def _closed_loop_results(
     columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
     columns.update(zip(CLOSED_LOOP_COLUMNS, np.vstack([loop.u_ff, loop.error]), strict=True))
     summary = _summary(scenario, sol, wall)
+    summary["errors"] = {
+        "max_constraint_violation_m": float(np.linalg.norm(loop.error, axis=0).max()),
+        "feedforward_max_constraint_violation_m": summary["errors"]["max_constraint_violation_m"],
+    }
     summary["feedforward_inputs"] = summary["inputs"]
     summary["inputs"] = _input_figures(loop.u)  # what the plant received
     summary["tension"] = {
@@ -252,8 +278,7 @@ def _run_with_plant(scenario: Scenario, start: float) -> Results:
     spec = scenario.plant or PlantSpec()
     wind = spec.wind
     plant = Plant(crane.system, (lambda s: wind.force(s)[:, 0]) if wind else None)
-    start_point = sol.reference[0][:, 0] + np.asarray(spec.initial_offset)
-    q0 = ServoEquations(crane.system).rest_state(start_point)[: crane.system.nv]
+    q0 = plant_start(scenario, crane, sol.reference)
     controller = None
     if scenario.closed_loop:
         control = scenario.control

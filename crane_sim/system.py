@@ -95,6 +95,12 @@ class ServoSystem:
         return self.model.getFrameId(self.output_frame)
 
 
+def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """M(q), armature included: Pinocchio's CRBA fills the upper triangle, mirrored here."""
+    mass = pin.crba(model, data, q)
+    return np.triu(mass) + np.triu(mass, 1).T
+
+
 class SystemEvaluator:
     """Numeric M, h, Φ, C = ∂Φ/∂q and Ċq̇ of a :class:`ServoSystem` from Pinocchio.
 
@@ -108,8 +114,7 @@ class SystemEvaluator:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) of (2.8), armature included (Pinocchio CRBA, symmetrised)."""
-        mass = pin.crba(self.system.model, self._data, q)
-        return np.triu(mass) + np.triu(mass, 1).T
+        return mass_matrix(self.system.model, self._data, q)
 
     def bias_forces(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """h(q, v) = C(q, v) v + g(q): Coriolis, centrifugal and gravity forces (d − f of 2.8)."""
@@ -144,16 +149,3 @@ class SystemEvaluator:
         if output_force is not None:
             tau -= self.output_jacobian(q).T @ output_force
         return tau
-
-    def forward_dynamics(
-        self,
-        q: np.ndarray,
-        v: np.ndarray,
-        generalized_force: np.ndarray,
-        output_force: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """v̇ from (2.8) for the total applied generalized force (Pinocchio ABA)."""
-        tau = generalized_force - self.system.damping * v
-        if output_force is not None:
-            tau = tau + self.output_jacobian(q).T @ output_force
-        return pin.aba(self.system.model, self._data, q, v, tau).copy()

@@ -54,6 +54,7 @@ __all__ = [
     "TIMELINE",
     "entity_paths",
     "open_hint",
+    "open_viewer",
     "read_scalar_series",
     "recorded_entity_paths",
     "write_recording",
@@ -230,7 +231,7 @@ def _display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def _open_viewer(path: Path) -> None:
+def open_viewer(path: Path) -> None:
     """Open ``path`` in a detached Rerun viewer where a display exists; otherwise say how to."""
     if not _display_available():
         print(
@@ -275,7 +276,7 @@ def write_recording(results: Results, folder: Path, spawn: bool = False) -> Path
     rec.flush()
     rec.disconnect()  # closes the file sink and writes the RRD footer
     if spawn:
-        _open_viewer(path)
+        open_viewer(path)
     return path
 
 

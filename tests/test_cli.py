@@ -272,8 +272,7 @@ def test_spawn_opens_the_final_recording(tmp_path: Path, monkeypatch, capsys) ->
         assert path.is_file()  # the folder is in place (not the staging folder) when it opens
         opened.append(path)
 
-    monkeypatch.setattr(crane_sim.viz, "_open_viewer", fake_open)
-    monkeypatch.setattr(crane_sim.viz, "open_viewer", fake_open, raising=False)
+    monkeypatch.setattr(crane_sim.viz, "open_viewer", fake_open)
     out = tmp_path / "out"
     args = ["run", str(MANEUVER1), "--method", "flat", "--no-figures", "--spawn", "--out", str(out)]
     assert main(args) == 0

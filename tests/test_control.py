@@ -120,9 +120,17 @@ def test_diverging_loop_stops_with_time_and_keeps_results(perturbed) -> None:
 
 
 def test_start_outside_joint_limits_is_named(perturbed) -> None:
+    from crane_sim.errors import InfeasibleMotionError
+
     high = replace(perturbed, plant=PlantSpec(initial_offset=(0.0, 0.0, 4.8)))
-    with pytest.raises(ClosedLoopError, match=r"joint limits at t = 0 s: l = 0\.2"):
+    with pytest.raises(
+        InfeasibleMotionError, match=r"plant starts outside its joint limits .* l = 0\.2"
+    ):
         run(high)
+    # with the closed-form feedforward there is no pre-flight: the loop itself stops at t = 0
+    replay = replace(high, control=ControlSpec(mode="open_loop")).with_overrides(method="flat")
+    with pytest.raises(ClosedLoopError, match=r"joint limits at t = 0 s: l = 0\.2"):
+        run(replay)
 
 
 def test_non_finite_control_is_named(perturbed, monkeypatch) -> None:
