@@ -23,6 +23,8 @@ import casadi as ca
 import numpy as np
 
 _DRIVER = Path(__file__).with_name("csrc") / "bdf_newton.c"
+MAX_UNKNOWNS = 256
+"""Largest z = [q, v, u] the stepper's LU takes (MAX_NZ in csrc/bdf_newton.c)."""
 _CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
 _DOUBLE_P = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
 _INT_P = np.ctypeslib.ndpointer(dtype=np.int32, flags="C_CONTIGUOUS")
@@ -297,6 +299,10 @@ def make_stepper(
     residual_jacobian: ca.Function, n: int, n_z: int, n_ref: int
 ) -> NativeStepper | PythonStepper:
     """Native stepper for ``residual_jacobian`` (compiled once, cached), else the VM fallback."""
+    if n_z > MAX_UNKNOWNS:
+        raise ValueError(
+            f"the native stepper handles at most {MAX_UNKNOWNS} unknowns per step, got {n_z}"
+        )
     compiler = find_compiler()
     if compiler is None or os.environ.get("CRANE_SIM_NO_COMPILE"):
         warnings.warn(

@@ -247,3 +247,14 @@ def test_time_grid_must_match_the_step(crane) -> None:
     reference = paper_path("cylindrical").reference(t)
     with pytest.raises(ValueError, match=r"uniform with step options\.dt = 0\.01"):
         ServoSolver(crane.system, ServoOptions(dt=0.01)).solve(t, reference[0], reference[2])
+
+
+@pytest.mark.parametrize("dt", [0.001, 1e-4])
+def test_small_steps_are_not_mistaken_for_a_singular_jacobian(crane, flat, dt: float) -> None:
+    """The iteration matrix grows like 1/dt² in some columns only; small dt must still solve."""
+    t = time_grid(dt, duration=0.5)
+    reference = paper_path("cylindrical").reference(t)
+    result = ServoSolver(crane.system, ServoOptions(order=2, dt=dt)).solve(
+        t, reference[0], reference[2]
+    )
+    assert np.abs(crane.to_paper(result.q) - flat.solve(t, reference).q).max() < 1e-9

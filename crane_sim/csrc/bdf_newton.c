@@ -22,13 +22,22 @@ int servo_residual(const double** arg, double** res, casadi_int* iw, double* w, 
 int servo_residual_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
 
 /* Solve A x = b in place (A column-major n x n, overwritten by its LU factors). 0 if regular:
- * a pivot below 1e-14 of the largest entry of A counts as singular (relative, because the
- * entries of the iteration matrix scale with 1/dt^2). */
+ * a pivot below 1e-13 of the largest entry of its own column of A counts as singular. The test
+ * is per column because the columns of the iteration matrix differ by many orders of magnitude
+ * (q, v and u columns scale with 1/dt, 1 and r_w), so one global threshold would misfire. */
+#define MAX_NZ 256
 static int lu_solve(int n, double* a, double* b) {
-  double largest = 0.0;
-  for (int i = 0; i < n * n; ++i) if (fabs(a[i]) > largest) largest = fabs(a[i]);
-  double tiny = 1e-14 * largest;
+  double column_size[MAX_NZ];
+  if (n > MAX_NZ) return 1;
+  for (int j = 0; j < n; ++j) {
+    column_size[j] = 0.0;
+    for (int i = 0; i < n; ++i) {
+      double v = fabs(a[i + j * n]);
+      if (v > column_size[j]) column_size[j] = v;
+    }
+  }
   for (int k = 0; k < n; ++k) {
+    double tiny = 1e-13 * column_size[k];
     int p = k;
     double best = fabs(a[k + k * n]);
     for (int i = k + 1; i < n; ++i) {
