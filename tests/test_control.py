@@ -76,12 +76,15 @@ def perturbed():
 def test_hybrid_control_removes_the_initial_offset(perturbed) -> None:
     """Section 6.3 / Fig. 6: the 0.5 m offset is damped; larger β tracks closer (Fig. 7)."""
     finals = {}
-    for beta in (10.0, 30.0):
+    # measured: β = 10 max |ex|, |ey| 7.6, 6.7 mm, |ez| after 3 s 282 mm; β = 30: 3.1, 3.4, 142 mm
+    bounds = {10.0: (0.009, 0.30), 30.0: (0.004, 0.16)}
+    for beta, (horizontal, vertical) in bounds.items():
         results = run(replace(perturbed, control=ControlSpec(mode="hybrid", beta=beta)))
         ez = results["ez"]
         assert ez[0] == pytest.approx(0.5, abs=1e-9)
-        assert np.abs(ez[results.t > 3.0]).max() < 0.35
-        assert np.abs(results["ex"]).max() < 0.05 and np.abs(results["ey"]).max() < 0.05
+        assert np.abs(ez[results.t > 3.0]).max() < vertical
+        assert np.abs(results["ex"]).max() < horizontal
+        assert np.abs(results["ey"]).max() < horizontal
         # the feedforward of the control model is unchanged, the applied F, M_w differ
         assert np.abs(results["F"] - results["F_ff"]).max() > 1.0
         finals[beta] = abs(ez[-1])

@@ -164,5 +164,5 @@ def test_maneuver1_open_loop_drift_from_reference(maneuver1_replay) -> None:
             f"t = {solution.t[worst]:.2f} s, final {error[-1] * 1e3:.3f} mm"
         )
         assert error[0] < 1e-9  # starts on the path
-        assert 1e-5 < error.max() < 2e-2  # it drifts, but by millimetres, not decimetres
+        assert 3e-3 < error.max() < 4e-3  # measured 3.436 mm: it drifts, by millimetres
     assert abs(drift["mujoco"].max() - drift["pinocchio"].max()) < ENGINE_AGREEMENT_TIGHT_M
