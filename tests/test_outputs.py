@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 
@@ -31,18 +30,10 @@ def results() -> Results:
 
 
 @pytest.fixture(scope="module")
-def closed_loop(results: Results) -> Results:
-    """Synthetic closed-loop results: maneuver 1 with a decaying vertical offset and changed inputs."""
-    cols = dict(results.columns)
-    offset = 0.5 * np.exp(-results.t)  # 0.5 m above the reference at t = 0
-    cols["z"] = results["z"] + offset
-    for name in ("M_b", "F", "M_w"):
-        cols[f"{name}_ff"] = results[name]
-    cols["M_w"] = results["M_w"] - 20.0 * offset
-    cols["ex"] = 1e-3 * np.sin(results.t)
-    cols["ey"] = -4e-4 * np.sin(results.t)
-    cols["ez"] = offset
-    return dataclasses.replace(results, columns=cols)
+def closed_loop() -> Results:
+    """A real closed-loop run: section 6.3's perturbed maneuver 1 under hybrid control (β = 10)."""
+    scenario = crane_sim.load_scenario(MANEUVER1.with_name("perturbed_offset_damping.toml"))
+    return run(scenario)
 
 
 @pytest.fixture(scope="module")
