@@ -165,3 +165,26 @@ def test_hybrid_with_bdf5_in_the_wind_is_stopped_as_diverging_control() -> None:
     scenario = load_scenario(SCENARIOS / "wind_gust.toml").with_overrides(method="bdf5")
     with pytest.raises(ClosedLoopError, match=r"control diverged at t = 2\.\d+ s"):
         run(scenario)
+
+
+def test_controller_commands_the_stabilised_load_acceleration(crane: CraneModel) -> None:
+    """(5.2): with measured c, ċ the commanded u gives the load C v̇ + Ċ v = γ̈_d − (αċ + βc + γ∫c)."""
+    from crane_sim.servo import ServoEquations
+
+    t = time_grid(0.01, duration=20.0)
+    reference = paper_path("cylindrical").reference(t)
+    solver = ServoSolver(crane.system, ServoOptions(order=1))
+    gains = Gains.critically_damped(10.0)
+    controller = HybridController(solver, t, reference, gains)
+    zero = np.zeros(3)
+    for n in range(300):
+        controller.step(n, zero, zero)
+    error, rate = np.array([0.01, -0.02, 0.05]), np.array([0.003, 0.0, -0.01])
+    u = controller.step(300, error, rate)
+    z = controller._buffers["z"][1]  # the model state the command belongs to, t_301
+    n = crane.system.nv
+    along = ServoEquations(crane.system).evaluate_along(z[:n, None], z[n : 2 * n, None], u[:, None])
+    stab = gains.alpha * rate + gains.beta * error + gains.gamma * error * 0.01
+    np.testing.assert_allclose(
+        along["output_acceleration"][:, 0], reference[2][:, 301] - stab, atol=1e-9
+    )
