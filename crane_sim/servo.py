@@ -23,7 +23,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from crane_sim.codegen import NativeStepper, PythonStepper, make_stepper
+from crane_sim.codegen import NativeStepper, PythonStepper, StepOutcome, make_stepper
 from crane_sim.errors import InfeasibleMotionError, SolverError
 from crane_sim.symbolic import symbolic_dynamics
 from crane_sim.system import ServoSystem
@@ -285,7 +285,15 @@ class ServoSolver:
             backend=stepper.backend,
         )
 
-    def raise_step_failure(self, t, z, ref, q_hist, v_hist, outcome) -> None:
+    def raise_step_failure(
+        self,
+        t: np.ndarray,
+        z: np.ndarray,
+        ref: np.ndarray,
+        q_hist: np.ndarray,
+        v_hist: np.ndarray,
+        outcome: StepOutcome,
+    ) -> None:
         """Raise SolverError (or InfeasibleMotionError for a singular W) for the failed step."""
         eq, opts = self.equations, self.options
         step = outcome.failed_step
