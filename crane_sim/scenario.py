@@ -447,7 +447,9 @@ def check_name_and_description(name: Any, description: Any) -> None:
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError(f"name must be a non-empty string, got {_show(name)}")
     if not isinstance(description, str):
-        raise ScenarioError(f"description must be a string, got {_show(description)}")
+        raise ScenarioError(
+            f"description must be a string, got {_show(description)} ({type(description).__name__})"
+        )
 
 
 @dataclass(frozen=True)
@@ -674,13 +676,8 @@ def parse_scenario(
     _check_keys(data, "", TOP_LEVEL_KEYS)
     base_dir = Path(base_dir).resolve()
     scenario_name = data.get("name", name)
-    if not isinstance(scenario_name, str) or not scenario_name.strip():
-        raise ScenarioError(f"name must be a non-empty string, got {_show(scenario_name)}")
     description = data.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError(
-            f"description must be a string, got {_show(description)} ({type(description).__name__})"
-        )
+    check_name_and_description(scenario_name, description)  # before parsing the tables
     return Scenario(
         name=scenario_name,
         description=description,
