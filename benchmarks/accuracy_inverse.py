@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_sim.flatness import FlatnessSolver
-from crane_sim.model import CraneModel
-from crane_sim.servo import ServoOptions, ServoSolver
-from crane_sim.trajectory import make_path
+from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.servo import ServoOptions, ServoSolver
+from crane_sim.model.crane import CraneModel
+from crane_sim.plan.paths import make_path
 
 STEPS = (0.04, 0.02, 0.01, 0.005)
 JOINTS = (0.0, 5.0, 15.0)

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from crane_sim.model import CraneModel
+from crane_sim.inverse.servo import ServoOptions, ServoSolver
+from crane_sim.io.scenario import load_scenario
+from crane_sim.model.crane import CraneModel
+from crane_sim.plan.paths import make_path
 from crane_sim.runner import run
-from crane_sim.scenario import load_scenario
-from crane_sim.servo import ServoOptions, ServoSolver
-from crane_sim.trajectory import make_path
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 import crane_sim
-from crane_sim import crosscheck
-from crane_sim.model import CraneModel
+from crane_sim.control import mujoco_check
+from crane_sim.inverse.servo import ServoEquations
+from crane_sim.model.crane import CraneModel
 from crane_sim.runner import solve_inverse
-from crane_sim.servo import ServoEquations
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "maneuver1_cylindrical.toml"
 
@@ -26,11 +26,11 @@ def main() -> None:
     scenario = crane_sim.load_scenario(SCENARIO)
     crane = CraneModel.from_parameters(scenario.crane)
     start = time.perf_counter()
-    model = crosscheck.mujoco_model(crane)
+    model = mujoco_check.mujoco_model(crane)
     print(
         f"MuJoCo model from the URDF: {(time.perf_counter() - start) * 1e3:.1f} ms, nv {model.nv}"
     )
-    print(f"dynamics agreement, 100 states: {crosscheck.dynamics_agreement(crane, count=100)}")
+    print(f"dynamics agreement, 100 states: {mujoco_check.dynamics_agreement(crane, count=100)}")
     solution = solve_inverse(scenario, crane)
     q0 = ServoEquations(crane.system).rest_state(np.array(scenario.trajectory.start))
     q0 = q0[: crane.system.nv]
@@ -38,8 +38,8 @@ def main() -> None:
     loads = {}
     for substeps in (10, 20):
         for name, replay in (
-            ("mujoco", crosscheck.replay_open_loop_mujoco),
-            ("pinocchio", crosscheck.replay_open_loop_pinocchio),
+            ("mujoco", mujoco_check.replay_open_loop_mujoco),
+            ("pinocchio", mujoco_check.replay_open_loop_pinocchio),
         ):
             start = time.perf_counter()
             _, load = replay(crane, solution.t, solution.u, q0, substeps=substeps)

@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from crane_sim.flatness import FlatnessSolver
-from crane_sim.model import CraneModel
-from crane_sim.servo import ServoOptions, ServoSolver
-from crane_sim.trajectory import make_path
+from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.servo import ServoOptions, ServoSolver
+from crane_sim.model.crane import CraneModel
+from crane_sim.plan.paths import make_path
 
 REPEATS = 15
 

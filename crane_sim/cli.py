@@ -27,11 +27,11 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import crane_sim
 from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.results import RUN_FILES, OutputFolderError, check_replaceable
-from crane_sim.scenario import SOLVER_METHODS, Scenario, load_scenario
+from crane_sim.io.results import RUN_FILES, OutputFolderError, check_replaceable
+from crane_sim.io.scenario import SOLVER_METHODS, Scenario, load_scenario
 
 if TYPE_CHECKING:
-    from crane_sim.results import Results
+    from crane_sim.io.results import Results
 
 __all__ = ["SCENARIOS_DIR", "build_parser", "main", "resolve_scenario"]
 
@@ -404,8 +404,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
     from tqdm import tqdm
 
-    from crane_sim.control import ClosedLoopError
-    from crane_sim.runner import run
+    from crane_sim.runner import StoppedRunError, run
 
     stages = ["solve", *(name for name, _ in writers), "save"]
     bar = tqdm(
@@ -422,7 +421,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         start = time.perf_counter()
         try:
             results, failure = run(scenario), None
-        except ClosedLoopError as exc:  # keep what was computed up to the failure
+        except StoppedRunError as exc:  # keep what was computed up to the failure
             results, failure = exc.results, exc
         solve_time = time.perf_counter() - start
         bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
@@ -447,7 +446,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     else:
         _report(out, scenario, results, folder, solve_time, write_time)
         if any(name == "recording" for name, _ in writers):
-            from crane_sim.viz import open_hint
+            from crane_sim.io.rerun_log import open_hint
 
             print(f"open the recording with: {open_hint(folder / 'recording.rrd')}", file=out)
     if failure is not None:
@@ -462,7 +461,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
-    from crane_sim.sweep import (
+    from crane_sim.studies.sweep import (
         check_sweep_folder,
         format_table,
         load_sweep,
@@ -495,9 +494,9 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
 
 def _spawn_viewer(path: Path) -> None:
     """Open the written recording in a detached Rerun viewer (or say how to, without a display)."""
-    from crane_sim import viz
+    from crane_sim.io import rerun_log
 
-    viz.open_viewer(path)
+    rerun_log.open_viewer(path)
 
 
 def _folder_name(name: str) -> str:
@@ -514,10 +513,10 @@ def _check_output_folder(folder: Path) -> None:
 def _writers(args: argparse.Namespace) -> list[tuple[str, Callable[[Results, Path], None]]]:
     writers: list[tuple[str, Callable[[Results, Path], None]]] = []
     if not args.no_figures:
-        write_figures = _import_writer("crane_sim.plots", "write_figures", "--no-figures")
+        write_figures = _import_writer("crane_sim.io.plots", "write_figures", "--no-figures")
         writers.append(("figures", write_figures))
     if not args.no_rerun:
-        write_recording = _import_writer("crane_sim.viz", "write_recording", "--no-rerun")
+        write_recording = _import_writer("crane_sim.io.rerun_log", "write_recording", "--no-rerun")
         # spawn=False here: the writer runs in Results.write's staging folder, which is renamed
         # into place afterwards, so a viewer started now would be pointed at a vanishing path.
         # --spawn opens the final DIR/recording.rrd once the folder is in place (_cmd_run).

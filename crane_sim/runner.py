@@ -11,24 +11,43 @@ from typing import Any
 
 import numpy as np
 
-from crane_sim.control import ClosedLoopError, ClosedLoopResult, Gains, HybridController, simulate
+from crane_sim.control.hybrid import (
+    ClosedLoopError,
+    ClosedLoopResult,
+    Gains,
+    HybridController,
+    simulate,
+)
+from crane_sim.control.plant import Plant
 from crane_sim.errors import InfeasibleMotionError, ScenarioError
-from crane_sim.feasibility import check_motion
-from crane_sim.flatness import FlatnessSolver
-from crane_sim.model import CraneModel
-from crane_sim.plant import Plant
-from crane_sim.reactions import constraint_reactions
-from crane_sim.results import (
+from crane_sim.inverse.feasibility import check_motion
+from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.reactions import constraint_reactions
+from crane_sim.inverse.servo import ServoEquations, ServoOptions, ServoSolver, partition_condition
+from crane_sim.io.results import (
     CLOSED_LOOP_COLUMNS,
     INPUT_COLUMNS,
     LOAD_COLUMNS,
     STATE_COLUMNS,
     Results,
 )
-from crane_sim.scenario import PlantSpec, Scenario
-from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver, partition_condition
-from crane_sim.system import SystemEvaluator
-from crane_sim.trajectory import make_path
+from crane_sim.io.scenario import PlantSpec, Scenario
+from crane_sim.model.crane import CraneModel
+from crane_sim.model.system import SystemEvaluator
+from crane_sim.plan.paths import make_path
+
+
+class StoppedRunError(ClosedLoopError):
+    """A closed-loop run that had to stop: the loop's :class:`ClosedLoopError` and its Results.
+
+    Attributes:
+        results: the samples up to the stop as :class:`Results` (the last one has no input).
+    """
+
+    def __init__(self, cause: ClosedLoopError, results: Results) -> None:
+        super().__init__(str(cause), cause.time, cause.partial)
+        self.results = results
+
 
 SINGULAR_VALUE_RANK_TOL = 1e-9
 """A singular value of C M⁻¹ Bᵀ counts towards its rank above this fraction of the largest."""
@@ -292,10 +311,10 @@ def _run_with_plant(scenario: Scenario, start: float) -> Results:
     try:
         loop = simulate(plant, q0, sol.t, sol.reference, sol.u, controller)
     except ClosedLoopError as exc:
-        exc.results = _closed_loop_results(
+        partial = _closed_loop_results(
             scenario, sol, crane, exc.partial, time.perf_counter() - start
         )
-        raise
+        raise StoppedRunError(exc, partial) from exc
     return _closed_loop_results(scenario, sol, crane, loop, time.perf_counter() - start)
 
 
@@ -304,7 +323,8 @@ def run(scenario: Scenario) -> Results:
 
     Without [control] and [plant] tables this is the inverse dynamics alone; otherwise the
     feedforward (open loop) or the hybrid controller (5.2) drives the plant (the "real crane").
-    A loop that has to stop raises ClosedLoopError whose ``results`` hold the samples up to then.
+    A loop that has to stop raises :class:`StoppedRunError` whose ``results`` hold the samples
+    up to then.
     """
     start = time.perf_counter()
     if scenario.control is not None or scenario.plant is not None:

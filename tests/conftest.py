@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crane_sim.flatness import FlatnessSolver
-from crane_sim.model import CraneModel
-from crane_sim.trajectory import make_path
+from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.model.crane import CraneModel
+from crane_sim.plan.paths import make_path
 
 PAPER_START = (5.0, 0.0, -5.0)
 PAPER_TARGET = (-2.0, 2.0, -2.0)

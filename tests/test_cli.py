@@ -15,7 +15,7 @@ from conftest import one_error_line
 
 import crane_sim.runner
 from crane_sim.cli import main
-from crane_sim.results import TRAJECTORY_COLUMNS
+from crane_sim.io.results import TRAJECTORY_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
 MANEUVER1 = REPO / "scenarios" / "maneuver1_cylindrical.toml"
@@ -59,7 +59,7 @@ def test_run_writes_the_trajectory_and_summary(tmp_path: Path, capsys) -> None:
 
 
 def test_run_with_figures_and_recording(tmp_path: Path, capsys) -> None:
-    from crane_sim.viz import open_hint
+    from crane_sim.io.rerun_log import open_hint
 
     out = tmp_path / "full"
     assert main(["run", "maneuver1_cylindrical", "--method", "bdf2", "--out", str(out)]) == 0
@@ -256,7 +256,7 @@ def test_a_bug_keeps_its_traceback(tmp_path: Path, monkeypatch) -> None:
 
 
 def test_a_missing_writer_fails_before_solving(tmp_path: Path, monkeypatch, capsys) -> None:
-    monkeypatch.setitem(sys.modules, "crane_sim.plots", None)  # import crane_sim.plots fails
+    monkeypatch.setitem(sys.modules, "crane_sim.io.plots", None)  # import crane_sim.io.plots fails
     out = tmp_path / "out"
     assert main(["run", str(MANEUVER1), "--method", "flat", "--no-rerun", "--out", str(out)]) == 1
     assert "--no-figures" in one_error_line(capsys.readouterr().err)
@@ -264,7 +264,7 @@ def test_a_missing_writer_fails_before_solving(tmp_path: Path, monkeypatch, caps
 
 
 def test_spawn_opens_the_final_recording(tmp_path: Path, monkeypatch, capsys) -> None:
-    import crane_sim.viz
+    import crane_sim.io.rerun_log
 
     opened: list[Path] = []
 
@@ -272,7 +272,7 @@ def test_spawn_opens_the_final_recording(tmp_path: Path, monkeypatch, capsys) ->
         assert path.is_file()  # the folder is in place (not the staging folder) when it opens
         opened.append(path)
 
-    monkeypatch.setattr(crane_sim.viz, "open_viewer", fake_open)
+    monkeypatch.setattr(crane_sim.io.rerun_log, "open_viewer", fake_open)
     out = tmp_path / "out"
     args = ["run", str(MANEUVER1), "--method", "flat", "--no-figures", "--spawn", "--out", str(out)]
     assert main(args) == 0

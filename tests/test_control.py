@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from conftest import paper_path, time_grid
 
-from crane_sim.control import ClosedLoopError, Gains, HybridController
-from crane_sim.model import CraneModel
-from crane_sim.plant import Plant, PlantOptions
-from crane_sim.runner import run
-from crane_sim.scenario import ControlSpec, PlantSpec, load_scenario
-from crane_sim.servo import ServoOptions, ServoSolver
+from crane_sim.control.hybrid import ClosedLoopError, Gains, HybridController
+from crane_sim.control.plant import Plant, PlantOptions
+from crane_sim.inverse.servo import ServoOptions, ServoSolver
+from crane_sim.io.scenario import ControlSpec, PlantSpec, load_scenario
+from crane_sim.model.crane import CraneModel
+from crane_sim.runner import StoppedRunError, run
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -114,7 +114,7 @@ def test_wind_gust_is_compensated() -> None:
 
 def test_diverging_loop_stops_with_time_and_keeps_results(perturbed) -> None:
     wild = replace(perturbed, control=ControlSpec(mode="hybrid", beta=3000.0))
-    with pytest.raises(ClosedLoopError, match=r"at t = [0-9.]+ s") as err:
+    with pytest.raises(StoppedRunError, match=r"at t = [0-9.]+ s") as err:
         run(wild)
     partial = err.value.results
     assert 1 < partial.t.size < 2001
@@ -169,7 +169,7 @@ def test_hybrid_with_bdf5_in_the_wind_is_stopped_as_diverging_control() -> None:
 
 def test_controller_commands_the_stabilised_load_acceleration(crane: CraneModel) -> None:
     """(5.2): with measured c, ċ the commanded u gives the load C v̇ + Ċ v = γ̈_d − (αċ + βc + γ∫c)."""
-    from crane_sim.servo import ServoEquations
+    from crane_sim.inverse.servo import ServoEquations
 
     t = time_grid(0.01, duration=20.0)
     reference = paper_path("cylindrical").reference(t)

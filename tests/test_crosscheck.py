@@ -21,11 +21,11 @@ import pinocchio as pin
 import pytest
 
 import crane_sim
-from crane_sim import crosscheck
-from crane_sim.model import CraneModel
-from crane_sim.parameters import CraneParameters
+from crane_sim.control import mujoco_check
+from crane_sim.inverse.servo import ServoEquations
+from crane_sim.model.crane import CraneModel
+from crane_sim.model.parameters import CraneParameters
 from crane_sim.runner import solve_inverse
-from crane_sim.servo import ServoEquations
 
 mujoco = pytest.importorskip("mujoco")  # test-only dependency (dev extra)
 
@@ -64,37 +64,39 @@ def maneuver1_replay():
         : crane.system.nv
     ]
     np.testing.assert_allclose(q0, crane.to_pin(solution.q[:, 0]), atol=1e-10)
-    mj = crosscheck.replay_open_loop_mujoco(crane, solution.t, solution.u, q0)
-    pin_ = crosscheck.replay_open_loop_pinocchio(crane, solution.t, solution.u, q0)
+    mj = mujoco_check.replay_open_loop_mujoco(crane, solution.t, solution.u, q0)
+    pin_ = mujoco_check.replay_open_loop_pinocchio(crane, solution.t, solution.u, q0)
     return solution, mj, pin_
 
 
 def test_import_crane_sim_does_not_need_mujoco() -> None:
-    code = "import sys, crane_sim, crane_sim.crosscheck; assert 'mujoco' not in sys.modules"
+    code = (
+        "import sys, crane_sim, crane_sim.control.mujoco_check; assert 'mujoco' not in sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
 
 def test_model_is_built_from_the_urdf_with_the_crane_parameters(crane: CraneModel) -> None:
-    model = crosscheck.mujoco_model(crane)
+    model = mujoco_check.mujoco_model(crane)
     pin_model = crane.system.model
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
-    assert model.opt.timestep == pytest.approx(crosscheck.DEFAULT_TIMESTEP)
+    assert model.opt.timestep == pytest.approx(mujoco_check.DEFAULT_TIMESTEP)
     np.testing.assert_allclose(model.opt.gravity, pin_model.gravity.linear)
     assert not model.jnt_limited.any() and model.ngeom == 0 and model.nu == 0
     assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
     assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_LIMIT
-    index = crosscheck.coordinate_map(crane, model)
+    index = mujoco_check.coordinate_map(crane, model)
     np.testing.assert_allclose(model.dof_armature[index.dof_index], pin_model.armature)
     np.testing.assert_allclose(model.dof_damping[index.dof_index], crane.system.damping)
-    for name, mass in (("load", 100.0), ("trolley", 10.0), ("rope_swing1", crosscheck.TINY_MASS)):
+    for name, mass in (("load", 100.0), ("trolley", 10.0), ("rope_swing1", mujoco_check.TINY_MASS)):
         assert model.body(name).mass[0] == pytest.approx(mass)
 
 
 def test_load_position_agrees(crane: CraneModel) -> None:
-    engine = crosscheck.MujocoCrane(crane)
+    engine = mujoco_check.MujocoCrane(crane)
     plant_data = crane.system.model.createData()
     frame = crane.system.output_frame_id
-    for q in crosscheck.random_states(crane, 20, seed=3)[0]:
+    for q in mujoco_check.random_states(crane, 20, seed=3)[0]:
         engine.set_state(q)
         pin.framesForwardKinematics(crane.system.model, plant_data, q)
         np.testing.assert_allclose(
@@ -105,7 +107,7 @@ def test_load_position_agrees(crane: CraneModel) -> None:
 @pytest.mark.parametrize("which", ["paper", "damped"])
 def test_mass_matrix_bias_and_acceleration_agree(which, crane, damped_crane) -> None:
     subject = crane if which == "paper" else damped_crane
-    agreement = crosscheck.dynamics_agreement(subject, count=20, seed=11)
+    agreement = mujoco_check.dynamics_agreement(subject, count=20, seed=11)
     print(f"\n{which}: MuJoCo vs Pinocchio on 20 random states: {agreement}")
     assert agreement.mass < DYNAMICS_RTOL
     assert agreement.bias < DYNAMICS_RTOL
@@ -113,8 +115,8 @@ def test_mass_matrix_bias_and_acceleration_agree(which, crane, damped_crane) -> 
 
 
 def test_damping_is_a_force_against_the_velocity(damped_crane: CraneModel) -> None:
-    engine = crosscheck.MujocoCrane(damped_crane)
-    q, v, _ = crosscheck.random_states(damped_crane, 5, seed=5)
+    engine = mujoco_check.MujocoCrane(damped_crane)
+    q, v, _ = mujoco_check.random_states(damped_crane, 5, seed=5)
     for qi, vi in zip(q, v, strict=True):
         np.testing.assert_allclose(
             engine.passive_forces(qi, vi), -damped_crane.system.damping * vi, rtol=1e-12
@@ -127,8 +129,8 @@ def test_damped_replay_agrees(damped_crane: CraneModel) -> None:
     hold = -damped_crane.params.load_mass * damped_crane.params.gravity * 0.1
     u = np.tile(np.array([[150.0], [30.0], [0.8 * hold]]), t.size)
     q0 = damped_crane.to_pin(np.array([0.3, 4.0, 3.0, 0.2, -0.1]))  # paper order, swinging
-    q_mj, load_mj = crosscheck.replay_open_loop_mujoco(damped_crane, t, u, q0)
-    q_pin, load_pin = crosscheck.replay_open_loop_pinocchio(damped_crane, t, u, q0)
+    q_mj, load_mj = mujoco_check.replay_open_loop_mujoco(damped_crane, t, u, q0)
+    q_pin, load_pin = mujoco_check.replay_open_loop_pinocchio(damped_crane, t, u, q0)
     assert np.abs(q_pin[:, -1] - q0).max() > 0.1  # it did move
     assert np.abs(q_mj - q_pin).max() < ENGINE_AGREEMENT_TIGHT_M
     assert np.linalg.norm(load_mj - load_pin, axis=0).max() < ENGINE_AGREEMENT_TIGHT_M

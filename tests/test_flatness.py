@@ -8,8 +8,8 @@ from conftest import MANEUVERS, paper_path, time_grid
 from test_model import load_position_eq_2_7
 
 from crane_sim.errors import InfeasibleMotionError
-from crane_sim.flatness import FlatnessSolver
-from crane_sim.trajectory import make_path
+from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.plan.paths import make_path
 
 
 @pytest.fixture(scope="module", params=sorted(MANEUVERS))

@@ -1,5 +1,5 @@
 """The servo solver is generic: a second model (a gantry crane, different joints) against its own
-closed form. Nothing in crane_sim.servo knows about rotary cranes."""
+closed form. Nothing in crane_sim.inverse.servo knows about rotary cranes."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from crane_sim.servo import ServoOptions, ServoSolver
-from crane_sim.system import ServoSystem
-from crane_sim.trajectory import make_path
+from crane_sim.inverse.servo import ServoOptions, ServoSolver
+from crane_sim.model.system import ServoSystem
+from crane_sim.plan.paths import make_path
 
 GANTRY = Path(__file__).resolve().parent / "data" / "gantry_crane.urdf"
 LOAD_MASS = 200.0  # hook 50 kg + payload 150 kg, merged by Pinocchio onto the hoist joint

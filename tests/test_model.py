@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crane_sim.model import PAPER_COORDINATES, CraneModel
-from crane_sim.parameters import CraneParameters, ParameterError
-from crane_sim.symbolic import symbolic_dynamics
-from crane_sim.system import SystemEvaluator
+from crane_sim.model.crane import PAPER_COORDINATES, CraneModel
+from crane_sim.model.parameters import CraneParameters, ParameterError
+from crane_sim.model.symbolic import symbolic_dynamics
+from crane_sim.model.system import SystemEvaluator
 
 
 def load_position_eq_2_7(q: np.ndarray) -> np.ndarray:

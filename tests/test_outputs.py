@@ -1,4 +1,4 @@
-"""Figures (crane_sim.plots) and the Rerun recording (crane_sim.viz) of maneuver 1, read back."""
+"""Figures (crane_sim.io.plots) and the Rerun recording (crane_sim.io.rerun_log) of maneuver 1, read back."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from rerun.chunk import RrdReader
 
 import crane_sim
-from crane_sim import plots, viz
-from crane_sim.results import Results
+from crane_sim.io import plots, rerun_log
+from crane_sim.io.results import Results
 from crane_sim.runner import run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,7 +43,7 @@ def out_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def recording(results: Results, out_dir: Path) -> Path:
-    return viz.write_recording(results, out_dir)
+    return rerun_log.write_recording(results, out_dir)
 
 
 def check_png(path: Path) -> None:
@@ -86,25 +86,25 @@ def test_gain_study(results: Results, closed_loop: Results, tmp_path: Path) -> N
 
 def test_recording_entities(results: Results, recording: Path) -> None:
     assert recording == recording.parent / "recording.rrd" and recording.stat().st_size > 0
-    recorded = viz.recorded_entity_paths(recording)
-    expected = set(viz.entity_paths(results))
+    recorded = rerun_log.recorded_entity_paths(recording)
+    expected = set(rerun_log.entity_paths(results))
     assert expected <= recorded, expected - recorded
     assert {"rope", "load/path", "reference/path", "plots/q/phi", "plots/u/M_b"} <= recorded
     assert any(p.startswith("crane/rotary_crane/visual_geometries/load") for p in recorded)
     assert not any(p.startswith("plots/error") for p in recorded)  # open loop: no errors
     reader = RrdReader(recording)
-    assert [r.application_id for r in reader.recordings()] == [viz.APPLICATION_ID]
+    assert [r.application_id for r in reader.recordings()] == [rerun_log.APPLICATION_ID]
     assert len(reader.blueprints()) == 1
 
 
 def test_recording_series_roundtrip(results: Results, recording: Path) -> None:
     """One series has every sample on sim_time; scalars are float64, so phi comes back exactly."""
-    t, phi = viz.read_scalar_series(recording, "plots/q/phi")
+    t, phi = rerun_log.read_scalar_series(recording, "plots/q/phi")
     assert t.size == results.t.size == 2001
     np.testing.assert_allclose(t, results.t, rtol=0, atol=1e-9)
     assert abs(phi[-1] - results["phi"][-1]) <= 1e-9
     np.testing.assert_array_equal(phi, results["phi"])
-    _, tension = viz.read_scalar_series(recording, "plots/tension")
+    _, tension = rerun_log.read_scalar_series(recording, "plots/tension")
     np.testing.assert_array_equal(tension, results["tension"])
 
 
@@ -129,7 +129,7 @@ def _joint_transforms_at(
         if joint not in JOINT_CHAIN:
             continue
         batch = chunk.to_record_batch()
-        nanos = batch.column(viz.TIMELINE).cast("int64").to_numpy()
+        nanos = batch.column(rerun_log.TIMELINE).cast("int64").to_numpy()
         (rows,) = np.nonzero(nanos == round(t * 1e9))
         if rows.size:
             row = batch.slice(int(rows[-1]), 1).to_pylist()[0]
@@ -169,12 +169,12 @@ def test_recording_joints_place_the_load(results: Results, recording: Path) -> N
 
 
 def test_recording_closed_loop(closed_loop: Results, tmp_path: Path) -> None:
-    path = viz.write_recording(closed_loop, tmp_path)
-    recorded = viz.recorded_entity_paths(path)
+    path = rerun_log.write_recording(closed_loop, tmp_path)
+    recorded = rerun_log.recorded_entity_paths(path)
     for name in ("ex", "ey", "ez"):
         assert f"plots/error/{name}" in recorded
     assert "plots/u/M_b/feedforward" in recorded
-    _, ez = viz.read_scalar_series(path, "plots/error/ez")
+    _, ez = rerun_log.read_scalar_series(path, "plots/error/ez")
     np.testing.assert_array_equal(ez, closed_loop["ez"])
 
 
@@ -182,7 +182,7 @@ def test_recording_write_time(results: Results, tmp_path: Path) -> None:
     """Loose guard only: the columnar write of 2001 samples is far below this bound."""
     assert results.t.size == 2001
     start = time.perf_counter()
-    viz.write_recording(results, tmp_path)
+    rerun_log.write_recording(results, tmp_path)
     assert time.perf_counter() - start < 2.0
 
 
@@ -191,12 +191,12 @@ def test_spawn_without_display(
 ) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.setattr(viz.sys, "platform", "linux")
-    path = viz.write_recording(results, tmp_path, spawn=True)
+    monkeypatch.setattr(rerun_log.sys, "platform", "linux")
+    path = rerun_log.write_recording(results, tmp_path, spawn=True)
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1 and "no display" in lines[0].lower()
-    assert lines[0].endswith(viz.open_hint(path))
-    assert viz.open_hint(path) == f"rerun {path}"
+    assert lines[0].endswith(rerun_log.open_hint(path))
+    assert rerun_log.open_hint(path) == f"rerun {path}"
 
 
 def test_spawn_with_display_starts_viewer(
@@ -204,9 +204,9 @@ def test_spawn_with_display_starts_viewer(
 ) -> None:
     calls: list[list[str]] = []
     monkeypatch.setenv("DISPLAY", ":0")
-    monkeypatch.setattr(viz.subprocess, "Popen", lambda args, **_: calls.append(args))
-    path = viz.write_recording(results, tmp_path, spawn=True)
-    assert calls == [[viz.sys.executable, "-m", "rerun_cli", str(path)]]
+    monkeypatch.setattr(rerun_log.subprocess, "Popen", lambda args, **_: calls.append(args))
+    path = rerun_log.write_recording(results, tmp_path, spawn=True)
+    assert calls == [[rerun_log.sys.executable, "-m", "rerun_cli", str(path)]]
     assert capsys.readouterr().out == ""
 
 
@@ -217,6 +217,6 @@ def test_spawn_failure_prints_hint(
         raise OSError("no viewer")
 
     monkeypatch.setenv("DISPLAY", ":0")
-    monkeypatch.setattr(viz.subprocess, "Popen", broken)
-    path = viz.write_recording(results, tmp_path, spawn=True)
-    assert capsys.readouterr().out.strip().endswith(viz.open_hint(path))
+    monkeypatch.setattr(rerun_log.subprocess, "Popen", broken)
+    path = rerun_log.write_recording(results, tmp_path, spawn=True)
+    assert capsys.readouterr().out.strip().endswith(rerun_log.open_hint(path))

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from crane_sim.errors import InfeasibleMotionError, ScenarioError
-from crane_sim.results import TRAJECTORY_COLUMNS
+from crane_sim.io.results import TRAJECTORY_COLUMNS
+from crane_sim.io.scenario import load_scenario, parse_scenario
 from crane_sim.runner import run
-from crane_sim.scenario import load_scenario, parse_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -106,7 +106,7 @@ def test_package_entry_points_of_the_design_contract(tmp_path) -> None:
 
 
 def test_results_write_never_replaces_a_folder_that_is_not_a_run(tmp_path, monkeypatch) -> None:
-    from crane_sim.results import OutputFolderError
+    from crane_sim.io.results import OutputFolderError
 
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
     keep = tmp_path / "keep"

@@ -12,19 +12,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from crane_sim.control.wind import GustWind, TableWind
 from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.parameters import DEFAULT_URDF, CraneParameters
-from crane_sim.scenario import (
+from crane_sim.io.scenario import (
     ControlSpec,
-    GustWind,
     PlantSpec,
     Scenario,
     SolverSpec,
-    TableWind,
     TrajectorySpec,
     load_scenario,
     parse_scenario,
 )
+from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIOS = sorted((REPO / "scenarios").glob("*.toml"))
@@ -481,7 +480,7 @@ def test_control_value_errors(tmp_path: Path) -> None:
 def test_trajectory_errors_from_the_path_module(tmp_path: Path) -> None:
     msg = error_of(tmp_path, "[trajectory]\naccel_time = 12\n")
     assert "trajectory.accel_time" in msg and "12" in msg
-    # a cylindrical path needs start and target away from the tower axis (crane_sim.trajectory)
+    # a cylindrical path needs start and target away from the tower axis (crane_sim.plan.paths)
     msg = error_of(tmp_path, "[trajectory]\nstart = [0, 0, -5]\n")
     assert "trajectory.start" in msg and "[0.0, 0.0, -5.0]" in msg
     # a straight line through the tower is refused

@@ -16,9 +16,9 @@ from conftest import MANEUVERS, PAPER_START, PAPER_TARGET, paper_path, time_grid
 from numpy.polynomial import Polynomial
 
 from crane_sim.errors import SolverError
-from crane_sim.flatness import FlatnessSolver
-from crane_sim.model import CraneModel
-from crane_sim.servo import ServoEquations, ServoOptions, ServoSolver
+from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.servo import ServoEquations, ServoOptions, ServoSolver
+from crane_sim.model.crane import CraneModel
 
 PHASE_JOINTS = (0.0, 5.0, 15.0)
 
@@ -172,7 +172,7 @@ def test_newton_failure_names_time_residual_and_equations(crane) -> None:
 
 def test_flatness_oracle_also_solves_a_heavier_crane() -> None:
     """The solver reads the model, not constants: a 300 kg load still matches its closed form."""
-    from crane_sim.parameters import CraneParameters
+    from crane_sim.model.parameters import CraneParameters
 
     heavy = CraneModel.from_parameters(CraneParameters(load_mass=300.0, winch_inertia=0.3))
     t, reference, result = servo(heavy, "line", 2, 0.02)
@@ -190,7 +190,7 @@ def test_singular_partition_at_rest_is_reported(crane) -> None:
 
 
 def test_partition_condition_is_reported_along_the_run(crane) -> None:
-    from crane_sim.servo import partition_condition
+    from crane_sim.inverse.servo import partition_condition
 
     _, _, result = servo(crane, "cylindrical", 1, 0.05)
     along = ServoEquations(crane.system).evaluate_along(result.q, result.v, result.u)
@@ -202,7 +202,7 @@ def toy_stepper(residual):
     """A compiled stepper for a 1-coordinate toy residual r(z) with z = [q, v, u]."""
     import casadi as ca
 
-    from crane_sim.codegen import make_stepper
+    from crane_sim.inverse.codegen import make_stepper
 
     z, p = ca.SX.sym("z", 3), ca.SX.sym("p", 1 + 2 + 9)
     r = residual(z)

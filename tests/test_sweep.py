@@ -1,4 +1,4 @@
-"""Parameter sweeps (crane_sim.sweep, ``crane-sim sweep``): cases, validation, parallel runs, output.
+"""Parameter sweeps (crane_sim.studies.sweep, ``crane-sim sweep``): cases, validation, parallel runs, output.
 
 Most tests use a short variant of the perturbed scenario (12 s maneuver 1, τ0 = 4 s, load 0.5 m high,
 unmodelled trolley and winch damping): with the paper's 20 s it takes ~1 s per case. (A 6 s / 2 s
@@ -20,7 +20,7 @@ from matplotlib.image import imread
 import crane_sim.runner
 from crane_sim.cli import main
 from crane_sim.errors import ScenarioError
-from crane_sim.sweep import (
+from crane_sim.studies.sweep import (
     CSV_NAME,
     JSON_NAME,
     TIMING_COLUMN,

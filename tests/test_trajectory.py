@@ -1,4 +1,4 @@
-"""Tests of crane_sim.trajectory: profile (6.2), line path (6.1), cylindrical path (section 6.1)."""
+"""Tests of crane_sim.plan.paths: profile (6.2), line path (6.1), cylindrical path (section 6.1)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from crane_sim.trajectory import (
+from crane_sim.plan.paths import (
     CylindricalPath,
     LinePath,
     RestToRestProfile,

@@ -2,9 +2,9 @@
 
 The MuJoCo model is compiled from the *same* URDF through :class:`mujoco.MjSpec`; nothing about
 the crane is written twice. What the URDF does not say (or MuJoCo reads differently) is applied to
-the spec programmatically, from the :class:`~crane_sim.model.CraneModel` — its ``pin.Model`` is the
+the spec programmatically, from the :class:`~crane_sim.model.crane.CraneModel` — its ``pin.Model`` is the
 single source of truth for masses, centres of mass, rotational inertias, armature and gravity, its
-:class:`~crane_sim.system.ServoSystem` for the damping and the actuation map:
+:class:`~crane_sim.model.system.ServoSystem` for the damping and the actuation map:
 
 - body inertial data from ``model.inertias`` (the URDF's own values are overridden by the
   crane parameters in Pinocchio, so they are copied from there, not from the file);
@@ -20,7 +20,7 @@ single source of truth for masses, centres of mass, rotational inertias, armatur
   the RK4 integrator.
 
 The control force Bᵀu is applied as ``qfrc_applied`` under the same zero-order hold as
-:func:`crane_sim.control.simulate`: u[:, i+1] is held on [t_i, t_{i+1}]. mujoco is a test-only
+:func:`crane_sim.control.hybrid.simulate`: u[:, i+1] is held on [t_i, t_{i+1}]. mujoco is a test-only
 dependency (``dev`` extra) and is imported inside the functions, so ``import crane_sim`` never needs it.
 """
 
@@ -32,9 +32,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from crane_sim.model import LOAD_FRAME, CraneModel
-from crane_sim.plant import Plant, PlantOptions
-from crane_sim.system import mass_matrix
+from crane_sim.control.plant import Plant, PlantOptions
+from crane_sim.model.crane import LOAD_FRAME, CraneModel
+from crane_sim.model.system import mass_matrix
 
 if TYPE_CHECKING:
     import mujoco
@@ -359,9 +359,9 @@ def replay_open_loop_mujoco(
 def replay_open_loop_pinocchio(
     crane: CraneModel, t: np.ndarray, u: np.ndarray, q0: np.ndarray, substeps: int = 10
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The same replay on :class:`crane_sim.plant.Plant` (Pinocchio ABA, RK4 sub-steps).
+    """The same replay on :class:`crane_sim.control.plant.Plant` (Pinocchio ABA, RK4 sub-steps).
 
-    No wind and no joint-limit checks (unlike :func:`crane_sim.control.simulate`), so both
+    No wind and no joint-limit checks (unlike :func:`crane_sim.control.hybrid.simulate`), so both
     engines integrate the same ODE. Returns q (nv, N) in Pinocchio order and the load (3, N).
     """
     t, u, q0 = _check_replay_inputs(crane, t, u, q0, substeps)

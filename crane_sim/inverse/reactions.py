@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from crane_sim.model import CraneModel
+from crane_sim.model.crane import CraneModel
 
 
 def trolley_acceleration(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:

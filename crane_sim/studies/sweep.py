@@ -11,8 +11,8 @@ A sweep file (TOML) names a base scenario and a grid of dotted scenario keys::
     "plant.trolley_damping" = [0.0, 75.0]         # any key of the scenario schema
 
 The cases are the Cartesian product of the grid in file order (the last key varies fastest). Each
-case is the base scenario's :meth:`~crane_sim.scenario.Scenario.to_dict` with the grid keys
-replaced, parsed again by :func:`~crane_sim.scenario.parse_scenario`: every value is validated with
+case is the base scenario's :meth:`~crane_sim.io.scenario.Scenario.to_dict` with the grid keys
+replaced, parsed again by :func:`~crane_sim.io.scenario.parse_scenario`: every value is validated with
 the usual messages, and :func:`load_sweep` checks all cases before anything runs. Keys the base file
 leaves to their defaults and that derive from other keys (``control.alpha`` = sqrt(8 β),
 ``control.gamma`` = α β / 32) are derived again in every case, so sweeping β keeps the paper's
@@ -45,15 +45,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import crane_sim
+from crane_sim.checks import check_keys, one_line, show
 from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.results import Results, check_replaceable, staged_folder
-from crane_sim.scenario import (
+from crane_sim.io.results import Results, check_replaceable, staged_folder
+from crane_sim.io.scenario import (
     TOP_LEVEL_KEYS,
     Scenario,
-    _check_keys,
-    _one_line,
-    _show,
     check_name_and_description,
     load_scenario,
     parse_scenario,
@@ -75,7 +72,7 @@ __all__ = [
     "write_sweep",
 ]
 
-SWEEPS_DIR = Path(crane_sim.__file__).resolve().parent.parent / "scenarios" / "sweeps"
+SWEEPS_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "sweeps"
 """The shipped sweep files (``scenarios/sweeps/<name>.toml`` of the repository)."""
 
 CSV_NAME, JSON_NAME, CASES_DIR = "sweep.csv", "sweep.json", "cases"
@@ -150,7 +147,7 @@ def _assign(data: dict[str, Any], key: str, value: Any) -> None:
         elif not isinstance(child, dict):
             where = ".".join(parts[: depth + 1])
             raise ScenarioError(
-                f'[grid] key "{key}": {where} is a value ({_show(child)}), not a table'
+                f'[grid] key "{key}": {where} is a value ({show(child)}), not a table'
             )
         node = child
     node[parts[-1]] = copy.deepcopy(value)
@@ -176,7 +173,7 @@ def _normalise_grid(grid: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
         pairs = [(key, values) for key, values in items]
     except (TypeError, ValueError):
         raise ScenarioError(
-            f"grid must be a table of dotted scenario keys and lists of values, got {_show(grid)}"
+            f"grid must be a table of dotted scenario keys and lists of values, got {show(grid)}"
         ) from None
     if not pairs:
         raise ScenarioError('grid is empty: give at least one key, e.g. "control.beta" = [10, 30]')
@@ -184,7 +181,7 @@ def _normalise_grid(grid: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     seen: set[str] = set()
     for key, values in pairs:
         if not isinstance(key, str) or not key.strip():
-            raise ScenarioError(f"grid keys must be dotted scenario keys, got {_show(key)}")
+            raise ScenarioError(f"grid keys must be dotted scenario keys, got {show(key)}")
         parts = key.split(".")
         if len(parts) < 2 or parts[0] not in GRID_TABLES or not all(parts):
             raise ScenarioError(
@@ -197,7 +194,7 @@ def _normalise_grid(grid: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
         if isinstance(values, str | bytes | Mapping) or not isinstance(values, Sequence):
             raise ScenarioError(
                 f'[grid] "{key}" must be a list of values, e.g. "{key}" = [10, 30]; '
-                f"got {_show(values)}"
+                f"got {show(values)}"
             )
         if not values:
             raise ScenarioError(f'[grid] "{key}" is an empty list: give at least one value')
@@ -236,22 +233,22 @@ class Sweep:
     def __post_init__(self) -> None:
         check_name_and_description(self.name, self.description)
         if not isinstance(self.base, Scenario):
-            raise ScenarioError(f"base must be a Scenario, got {_show(self.base)}")
+            raise ScenarioError(f"base must be a Scenario, got {show(self.base)}")
         object.__setattr__(self, "grid", _normalise_grid(self.grid))
         components = self.components
         if isinstance(components, str) or not isinstance(components, Sequence) or not components:
             raise ScenarioError(
                 f"components must be a non-empty list of {', '.join(ERROR_COMPONENTS)}, "
-                f"got {_show(components)}"
+                f"got {show(components)}"
             )
         for item in components:
             if item not in ERROR_COMPONENTS:
                 raise ScenarioError(
-                    f"components: {_show(item)} is not allowed; allowed: "
+                    f"components: {show(item)} is not allowed; allowed: "
                     f"{', '.join(ERROR_COMPONENTS)}"
                 )
         if len(set(components)) != len(components):
-            raise ScenarioError(f"components lists a column twice: {_show(list(components))}")
+            raise ScenarioError(f"components lists a column twice: {show(list(components))}")
         object.__setattr__(self, "components", tuple(components))
         derived = _default_derived(self.base) if self.derived is None else tuple(self.derived)
         object.__setattr__(self, "derived", derived)
@@ -306,7 +303,7 @@ class Sweep:
                 )
                 time_grid(scenario.trajectory.duration, scenario.solver.dt)
             except ScenarioError as exc:
-                raise ScenarioError(f"case {case_id}: {_one_line(str(exc))}") from exc
+                raise ScenarioError(f"case {case_id}: {one_line(str(exc))}") from exc
             out.append((case_id, scenario))
         return out
 
@@ -345,14 +342,14 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path).expanduser()
     data = read_toml(path, "sweep")
     try:
-        _check_keys(data, "", SWEEP_KEYS)
+        check_keys(data, "", SWEEP_KEYS)
         raw_base = data.get("base")
         if raw_base is None:
             raise ScenarioError(
                 'base is missing: the scenario file to sweep over, e.g. base = "../wind_gust.toml"'
             )
         if not isinstance(raw_base, str) or not raw_base.strip():
-            raise ScenarioError(f"base must be a path string, got {_show(raw_base)}")
+            raise ScenarioError(f"base must be a path string, got {show(raw_base)}")
         base_path = Path(raw_base).expanduser()
         if not base_path.is_absolute():
             base_path = path.resolve().parent / base_path
@@ -364,7 +361,7 @@ def load_sweep(path: str | Path) -> Sweep:
         if grid is None:
             raise ScenarioError('[grid] is missing: e.g. [grid] "control.beta" = [10, 30]')
         if not isinstance(grid, Mapping):
-            raise ScenarioError(f"grid must be a table ([grid]), got {_show(grid)}")
+            raise ScenarioError(f"grid must be a table ([grid]), got {show(grid)}")
         sweep = Sweep(
             name=data.get("name", path.stem),
             description=data.get("description", ""),
@@ -511,7 +508,7 @@ class SweepResult:
 
 def _failure(exc: CraneSimError) -> tuple[str, float | None]:
     when = getattr(exc, "time", None)
-    message = _one_line(str(exc))
+    message = one_line(str(exc))
     if when is None:
         return f"failed: {message}", None
     return f"failed at t = {when:.4g} s: {message}", float(when)
@@ -521,8 +518,7 @@ def _run_case(
     task: tuple[int, dict[str, Any], str, str | None],
 ) -> tuple[int, str, float | None, Results | None, float]:
     """Run one case (in a worker process): parse its dict, run it, keep what was computed."""
-    from crane_sim.control import ClosedLoopError
-    from crane_sim.runner import run
+    from crane_sim.runner import StoppedRunError, run
 
     index, data, base_dir, source = task
     start = time.perf_counter()
@@ -534,8 +530,8 @@ def _run_case(
     status = "ok"
     try:
         results = run(scenario)
-    except ClosedLoopError as exc:  # the samples up to the failure are a result too
-        results = getattr(exc, "results", None)
+    except StoppedRunError as exc:  # the samples up to the failure are a result too
+        results = exc.results
         status, failure_time = _failure(exc)
     except CraneSimError as exc:  # Newton, infeasible motion, ...: this case failed, not the sweep
         status, failure_time = _failure(exc)
@@ -712,7 +708,7 @@ def write_table(result: SweepResult, path: Path) -> None:
 
 def write_figure(result: SweepResult, folder: Path) -> Path | None:
     """figures/<name>.png: the load errors of every case that computed samples (None if none)."""
-    from crane_sim.plots import write_gain_study
+    from crane_sim.io.plots import write_gain_study
 
     components = result.sweep.components
     cases = [

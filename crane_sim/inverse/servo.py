@@ -1,6 +1,6 @@
 """Servo-constraint inverse dynamics: the index-3 DAE (4.1) and its BDF-k Newton stepper (5.1).
 
-Generic: it takes a :class:`~crane_sim.system.ServoSystem` (a Pinocchio model, an output frame and an
+Generic: it takes a :class:`~crane_sim.model.system.ServoSystem` (a Pinocchio model, an output frame and an
 actuation map), never crane formulas. With n coordinates, m = 3 outputs and k = n − m independent
 coordinates, the unknowns of one step are z = [q, v, u] (2n + m) and the equations (5.1) are
 
@@ -11,7 +11,7 @@ coordinates, the unknowns of one step are z = [q, v, u] (2n + m) and the equatio
 
 where ' is the BDF-k derivative at t_{n+1}, D = [I; −W⁻¹U] from the partitioning C = [U, W] (4.2),
 and s is the stabilising term αċ + βc + γ∫c of (5.2) (zero for pure inverse dynamics). Newton uses
-the exact Jacobian of the casadi twin, generated as C and compiled once (see :mod:`crane_sim.codegen`).
+the exact Jacobian of the casadi twin, generated as C and compiled once (see :mod:`crane_sim.inverse.codegen`).
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from crane_sim.codegen import NativeStepper, PythonStepper, StepOutcome, make_stepper
 from crane_sim.errors import InfeasibleMotionError, SolverError
-from crane_sim.symbolic import symbolic_dynamics
-from crane_sim.system import ServoSystem
+from crane_sim.inverse.codegen import NativeStepper, PythonStepper, StepOutcome, make_stepper
+from crane_sim.model.symbolic import symbolic_dynamics
+from crane_sim.model.system import ServoSystem
 
 BDF_COEFFICIENTS: dict[int, tuple[float, ...]] = {
     1: (1.0, -1.0),

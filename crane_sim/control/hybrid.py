@@ -16,11 +16,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from crane_sim.codegen import PreparedStep
+from crane_sim.control.plant import Plant
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, SolverError
-from crane_sim.plant import Plant
-from crane_sim.results import Results
-from crane_sim.servo import BDF_COEFFICIENTS, ServoSolver
+from crane_sim.inverse.codegen import PreparedStep
+from crane_sim.inverse.servo import BDF_COEFFICIENTS, ServoSolver
 
 DIVERGENCE_LIMIT_M = 2.0
 """A load error larger than this [m] means the loop has diverged."""
@@ -143,14 +142,12 @@ class ClosedLoopError(CraneSimError):
     Attributes:
         time: when it stopped [s].
         partial: the samples up to then; the last one has its state and error but no input (NaN).
-        results: the same as :class:`~crane_sim.results.Results`, set by the runner.
     """
 
     def __init__(self, message: str, time: float, partial: ClosedLoopResult) -> None:
         super().__init__(message)
         self.time = time
         self.partial = partial
-        self.results: Results | None = None
 
 
 def _check_sample(

@@ -29,8 +29,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from crane_sim.results import CLOSED_LOOP_COLUMNS, Results
-from crane_sim.trajectory import make_path
+from crane_sim.io.results import CLOSED_LOOP_COLUMNS, Results
+from crane_sim.plan.paths import make_path
 
 __all__ = ["ERROR_COLUMNS", "FIGURES_DIR", "write_figures", "write_gain_study"]
 

@@ -3,7 +3,7 @@
     M(q) v̇ + h(q, v) = Bᵀu − d ⊙ v + Jᵀ(q) F_wind(t)        (2.8 with the perturbations of 6.3)
 
 integrated under zero-order-hold control by classical RK4 with sub-steps. Generic over
-:class:`~crane_sim.system.ServoSystem` (Pinocchio coordinate order).
+:class:`~crane_sim.model.system.ServoSystem` (Pinocchio coordinate order).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from crane_sim.system import ServoSystem, mass_matrix
+from crane_sim.model.system import ServoSystem, mass_matrix
 
 ForceFunction = Callable[[float], np.ndarray]
 """Time [s] -> force on the output point [N], shape (3,)."""

@@ -19,9 +19,9 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from crane_sim.feasibility import check_motion
-from crane_sim.model import CraneModel
-from crane_sim.system import SystemEvaluator
+from crane_sim.inverse.feasibility import check_motion
+from crane_sim.model.crane import CraneModel
+from crane_sim.model.system import SystemEvaluator
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 
 from crane_sim.errors import ScenarioError
-from crane_sim.parameters import CraneParameters
-from crane_sim.system import ServoSystem, SystemEvaluator
+from crane_sim.model.parameters import CraneParameters
+from crane_sim.model.system import ServoSystem, SystemEvaluator
 
 PAPER_COORDINATES = ("phi", "s", "l", "theta1", "theta2")
 """Coordinate names in the paper's order (section 2); they are also the URDF joint names."""

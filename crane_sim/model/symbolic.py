@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from crane_sim.errors import CraneSimError
-from crane_sim.system import ServoSystem
+from crane_sim.model.system import ServoSystem
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 

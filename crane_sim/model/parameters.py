@@ -1,7 +1,7 @@
 """Physical parameters of the crane (paper section 6.2 data as defaults).
 
 One dataclass, one place: the URDF supplies the geometry, these values override its inertial data
-(see :func:`crane_sim.model.CraneModel.from_parameters`), so nobody edits the file to change a mass.
+(see :func:`crane_sim.model.crane.CraneModel.from_parameters`), so nobody edits the file to change a mass.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pathlib import Path
 
 from crane_sim.errors import ScenarioError
 
-DEFAULT_URDF = Path(__file__).resolve().parent.parent / "models" / "crane.urdf"
+DEFAULT_URDF = Path(__file__).resolve().parents[2] / "models" / "crane.urdf"
 
 
 class ParameterError(ScenarioError):

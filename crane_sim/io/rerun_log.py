@@ -45,7 +45,7 @@ import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 from rerun.urdf import UrdfTree
 
-from crane_sim.results import Results
+from crane_sim.io.results import Results
 
 __all__ = [
     "APPLICATION_ID",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from crane_sim.errors import InfeasibleMotionError
-from crane_sim.model import PAPER_COORDINATES, CraneModel
+from crane_sim.model.crane import PAPER_COORDINATES, CraneModel
 
 
 def check_motion(
