@@ -25,10 +25,16 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-import crane_sim
 from crane_sim.errors import CraneSimError, ScenarioError
 from crane_sim.io.results import RUN_FILES, OutputFolderError, check_replaceable
-from crane_sim.io.scenario import SOLVER_METHODS, Scenario, load_scenario
+from crane_sim.io.scenario import (
+    SCENARIOS_DIR,
+    SOLVER_METHODS,
+    Scenario,
+    load_scenario,
+    resolve_scenario,
+    shipped_scenarios,
+)
 
 if TYPE_CHECKING:
     from crane_sim.io.results import Results
@@ -37,8 +43,6 @@ __all__ = ["SCENARIOS_DIR", "build_parser", "main", "resolve_scenario"]
 
 PROG = "crane-sim"
 
-SCENARIOS_DIR = Path(crane_sim.__file__).resolve().parent.parent / "scenarios"
-"""The shipped scenarios (``scenarios/<name>.toml`` of the repository)."""
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -282,31 +286,6 @@ def _version() -> str:
 # --------------------------------------------------------------------------------------------------
 
 
-def shipped_scenarios() -> list[Path]:
-    """The shipped scenario files, sorted by name."""
-    return sorted(SCENARIOS_DIR.glob("*.toml")) if SCENARIOS_DIR.is_dir() else []
-
-
-def resolve_scenario(spec: str) -> Path:
-    """The scenario file for ``spec``: an existing path, else a shipped scenario of that name.
-
-    Raises:
-        ScenarioError: neither a file nor a shipped scenario; the message lists the shipped ones.
-    """
-    path = Path(spec).expanduser()
-    if path.exists():
-        return path
-    if path.name == spec:  # a bare name (no folder part) may be a shipped scenario
-        shipped = SCENARIOS_DIR / f"{spec.removesuffix('.toml')}.toml"
-        if shipped.is_file():
-            return shipped
-        names = ", ".join(p.stem for p in shipped_scenarios()) or "none"
-        raise ScenarioError(
-            f"scenario file not found: {spec} (nor is it a shipped scenario; shipped: {names})"
-        )
-    raise ScenarioError(f"scenario file not found: {spec}")
-
-
 def _load(args: argparse.Namespace) -> Scenario:
     args.source = resolve_scenario(args.scenario)
     return load_scenario(args.source)
@@ -337,7 +316,6 @@ def _cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
     from crane_sim.runner import preflight
 
     scenario = _load(args)
-    _check_time_grid(scenario)
     preflight(scenario)
     description = f" — {scenario.description}" if scenario.description else ""
     print(f"OK: {scenario.name}{description}", file=out)
@@ -351,12 +329,6 @@ def _cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
             file=out,
         )
     return EXIT_OK
-
-
-def _check_time_grid(scenario: Scenario) -> None:
-    from crane_sim.runner import time_grid
-
-    time_grid(scenario.trajectory.duration, scenario.solver.dt)
 
 
 def _trajectory_line(scenario: Scenario) -> str:
@@ -386,18 +358,12 @@ def _solver_line(scenario: Scenario) -> str:
 def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     source = args.source = resolve_scenario(args.scenario)
     scenario = load_scenario(source)
+    given = {name: value for name, value in (("dt", args.dt), ("method", args.method)) if value}
     try:
-        scenario = scenario.with_overrides(dt=args.dt, method=args.method)
-        _check_time_grid(scenario)
+        scenario = scenario.with_overrides(**given)
     except ScenarioError as exc:
-        given = " ".join(
-            f"--{name} {value}"
-            for name, value in (("dt", args.dt), ("method", args.method))
-            if value is not None
-        )
-        if not given:
-            raise
-        raise ScenarioError(f"{source}: with {given}: {exc}") from exc
+        flags = " ".join(f"--{name} {value}" for name, value in given.items())
+        raise ScenarioError(f"{source}: with {flags}: {exc}") from exc
     folder = args.out if args.out is not None else Path("runs") / _folder_name(scenario.name)
     _check_output_folder(folder)
     writers = _writers(args)  # import figures/recording before solving: fail fast, write nothing

@@ -19,7 +19,7 @@ from crane_sim.control.hybrid import (
     simulate,
 )
 from crane_sim.control.plant import Plant
-from crane_sim.errors import InfeasibleMotionError, ScenarioError
+from crane_sim.errors import InfeasibleMotionError
 from crane_sim.inverse.feasibility import check_motion
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.inverse.reactions import constraint_reactions
@@ -31,7 +31,7 @@ from crane_sim.io.results import (
     STATE_COLUMNS,
     Results,
 )
-from crane_sim.io.scenario import PlantSpec, Scenario
+from crane_sim.io.scenario import PlantSpec, Scenario, time_grid
 from crane_sim.model.crane import CraneModel
 from crane_sim.model.system import SystemEvaluator
 from crane_sim.plan.paths import make_path
@@ -75,16 +75,6 @@ class InverseSolution:
     reactions: np.ndarray
     singular_values: np.ndarray
     stats: dict[str, Any]
-
-
-def time_grid(duration: float, dt: float) -> np.ndarray:
-    """t_i = i Δt from 0 to the duration; the duration must be a whole number of steps."""
-    steps = round(duration / dt)
-    if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
-        raise ScenarioError(
-            f"solver.dt = {dt} does not divide trajectory.duration = {duration} into whole steps"
-        )
-    return np.arange(steps + 1) * (duration / steps)
 
 
 def reference_path(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:

@@ -266,6 +266,29 @@ def test_with_overrides_revalidates() -> None:
         base.with_overrides(dt=-0.1)
 
 
+def test_with_overrides_takes_every_dotted_key_a_sweep_takes() -> None:
+    base = load_scenario("perturbed_offset_damping")  # a shipped name
+    assert base.source == (REPO / "scenarios" / "perturbed_offset_damping.toml").resolve()
+    s = base.with_overrides(
+        **{"crane.load_mass": 250, "trajectory.duration": 30.0, "control.beta": 40.0,
+           "plant.wind": {"kind": "gust", "peak": 50.0, "direction": [0, 1, 0], "start": 1.0,
+                          "end": 2.0}}
+    )  # fmt: skip
+    assert s.crane.load_mass == 250.0 and s.trajectory.duration == 30.0
+    assert s.control.gains == pytest.approx((math.sqrt(320.0), 40.0, math.sqrt(320.0) * 40 / 32))
+    assert s.plant.wind == GustWind(peak=50.0, direction=(0, 1, 0), start=1.0, end=2.0)
+    assert s.plant.trolley_damping == 75.0  # the rest is the base's
+    assert s.with_overrides(**{"crane.load_mass": None}).crane == base.crane  # None: the default
+    with pytest.raises(ScenarioError, match=r"unknown key control\.bta.*did you mean 'beta'"):
+        base.with_overrides(**{"control.bta": 5})
+    with pytest.raises(ScenarioError, match=r"crane\.load_mass must be > 0, got -1"):
+        base.with_overrides(**{"crane.load_mass": -1})
+    with pytest.raises(ScenarioError, match=r'"beta" is not a dotted scenario key'):
+        base.with_overrides(beta=5)
+    with pytest.raises(ScenarioError, match=r"solver\.dt = 0\.013 does not divide"):
+        base.with_overrides(**{"solver.dt": 0.013})
+
+
 def test_to_dict_is_json_and_parses_back() -> None:
     for path in SCENARIOS:
         scenario = load_scenario(path)

@@ -19,9 +19,10 @@ themselves on construction too, so a scenario built in Python is held to the sam
 
 from __future__ import annotations
 
+import copy
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -42,9 +43,13 @@ from crane_sim.checks import (
 from crane_sim.control.wind import WIND_KINDS, GustWind, TableWind, Wind
 from crane_sim.errors import ScenarioError
 from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
+from crane_sim.model.shipped import shipped_folder
 
 __all__ = [
     "CONTROL_MODES",
+    "DERIVED_KEYS",
+    "SCENARIOS_DIR",
+    "SCENARIO_TABLES",
     "SOLVER_METHODS",
     "TRAJECTORY_KINDS",
     "ControlSpec",
@@ -52,8 +57,17 @@ __all__ = [
     "Scenario",
     "SolverSpec",
     "TrajectorySpec",
+    "check_dotted_key",
+    "derived_keys",
     "load_scenario",
+    "overridden_data",
+    "override_scenario",
     "parse_scenario",
+    "resolve_scenario",
+    "resolve_shipped",
+    "set_dotted",
+    "shipped_scenarios",
+    "time_grid",
 ]
 
 TRAJECTORY_KINDS = ("cylindrical", "line")
@@ -278,6 +292,7 @@ class Scenario:
                 f"solver.dt = {self.solver.dt:g} is too large: must be <= trajectory.duration / 10"
                 f" = {limit:g} s"
             )
+        time_grid(self.trajectory.duration, self.solver.dt)
         if self.closed_loop and self.solver.method == "flat":
             raise ScenarioError(
                 "control.mode = 'hybrid' needs an inverse model to advance in the loop: "
@@ -291,16 +306,21 @@ class Scenario:
         """True when the control mode is "hybrid"."""
         return self.control is not None and self.control.mode == "hybrid"
 
-    def with_overrides(self, *, dt: float | None = None, method: str | None = None) -> Scenario:
-        """A copy with the solver's ``dt`` and/or ``method`` replaced, validated again."""
-        changes: dict[str, Any] = {}
-        if dt is not None:
-            changes["dt"] = dt
-        if method is not None:
-            changes["method"] = method
-        if not changes:
+    def with_overrides(self, **overrides: Any) -> Scenario:
+        """A copy with dotted scenario keys replaced, validated like a sweep case.
+
+        ``scenario.with_overrides(**{"crane.load_mass": 250.0, "trajectory.duration": 30.0})``
+        accepts every key a sweep file's ``[grid]`` accepts; ``dt`` and ``method`` are short for
+        ``solver.dt`` and ``solver.method``. A value of None restores the key's default. Keys
+        derived from others (α, γ from β, see :func:`derived_keys`) are derived again.
+
+        Raises:
+            ScenarioError: a key or value that is not allowed, named as in a scenario file.
+        """
+        if not overrides:
             return self
-        return replace(self, solver=replace(self.solver, **changes))
+        values = {SHORTHAND_KEYS.get(key, key): value for key, value in overrides.items()}
+        return override_scenario(self, values)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-serialisable dict (paths as strings); its tables parse back unchanged."""
@@ -337,6 +357,104 @@ def _plain(obj: Any) -> Any:
     if isinstance(obj, list | tuple):
         return [_plain(v) for v in obj]
     return obj
+
+
+def time_grid(duration: float, dt: float) -> np.ndarray:
+    """t_i = i Δt from 0 to the duration; the duration must be a whole number of steps."""
+    steps = round(duration / dt)
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
+        raise ScenarioError(
+            f"solver.dt = {dt} does not divide trajectory.duration = {duration} into whole steps"
+        )
+    return np.arange(steps + 1) * (duration / steps)
+
+
+# --------------------------------------------------------------------------------------------------
+# dotted keys: "control.beta", "crane.load_mass", ... (sweep grids and Scenario.with_overrides)
+# --------------------------------------------------------------------------------------------------
+
+SCENARIO_TABLES = ("crane", "trajectory", "solver", "control", "plant")
+"""The tables a dotted scenario key may start with."""
+SHORTHAND_KEYS = {"dt": "solver.dt", "method": "solver.method"}
+"""Bare names :meth:`Scenario.with_overrides` accepts for the dotted keys they stand for."""
+DERIVED_KEYS = ("control.alpha", "control.gamma")
+"""Scenario keys whose default derives from other keys (section 6.3: α² = 8β, 32γ = αβ)."""
+
+
+def check_dotted_key(key: Any) -> tuple[str, ...]:
+    """The parts of a dotted scenario key such as ``"control.beta"``; ScenarioError otherwise."""
+    if not isinstance(key, str) or not key.strip():
+        raise ScenarioError(f"dotted scenario keys must be strings, got {show(key)}")
+    parts = tuple(key.split("."))
+    if len(parts) < 2 or parts[0] not in SCENARIO_TABLES or not all(parts):
+        raise ScenarioError(
+            f'"{key}" is not a dotted scenario key such as "control.beta" '
+            f"(its first part must be one of the tables {', '.join(SCENARIO_TABLES)})"
+        )
+    return parts
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set the dotted ``key`` of the nested scenario dict ``data``, creating missing tables."""
+    parts = check_dotted_key(key)
+    node = data
+    for depth, part in enumerate(parts[:-1]):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        elif not isinstance(child, dict):
+            where = ".".join(parts[: depth + 1])
+            raise ScenarioError(f'key "{key}": {where} is a value ({show(child)}), not a table')
+        node = child
+    node[parts[-1]] = copy.deepcopy(value)
+
+
+def derived_keys(scenario: Scenario) -> tuple[str, ...]:
+    """The keys of :data:`DERIVED_KEYS` whose value in ``scenario`` equals its default formula.
+
+    Such keys are derived again when other keys change (sweeping β keeps α = sqrt(8 β)).
+    """
+    control = scenario.control
+    if control is None:
+        return ()
+    assert control.alpha is not None and control.gamma is not None
+    derived = []
+    if math.isclose(control.alpha, math.sqrt(8.0 * control.beta), rel_tol=1e-12):
+        derived.append("control.alpha")
+    if math.isclose(control.gamma, control.alpha * control.beta / 32.0, rel_tol=1e-12):
+        derived.append("control.gamma")
+    return tuple(derived)
+
+
+def overridden_data(
+    base: Scenario, values: Mapping[str, Any], derived: Sequence[str] | None = None
+) -> dict[str, Any]:
+    """``base.to_dict()`` with the dotted keys of ``values`` set (not yet validated).
+
+    ``derived`` (default: :func:`derived_keys` of ``base``) are reset to their default unless
+    ``values`` sets them, so they are derived again from the new values.
+    """
+    data = base.to_dict()
+    data.pop("source", None)  # not a scenario key: parse_scenario takes it as an argument
+    for key in derived_keys(base) if derived is None else derived:
+        if key not in values:
+            set_dotted(data, key, None)  # None = default, derived again
+    for key, value in values.items():
+        set_dotted(data, key, value)
+    return data
+
+
+def override_scenario(
+    base: Scenario, values: Mapping[str, Any], derived: Sequence[str] | None = None
+) -> Scenario:
+    """``base`` with the dotted keys of ``values`` replaced, parsed and validated again.
+
+    Relative paths resolve against ``base``'s file (the current folder for a scenario built
+    in Python). See :func:`overridden_data` for ``derived``.
+    """
+    data = overridden_data(base, values, derived)
+    base_dir = base.source.parent if base.source is not None else Path.cwd()
+    return parse_scenario(data, base_dir, base.name, source=base.source)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -499,14 +617,51 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         raise ScenarioError(f"{path}: cannot read the {what} file: {exc.strerror}") from exc
 
 
+SCENARIOS_DIR = shipped_folder("scenarios")
+"""The shipped scenarios (``scenarios/<name>.toml`` of the repository, package data when installed)."""
+
+
+def shipped_scenarios() -> list[Path]:
+    """The shipped scenario files, sorted by name."""
+    return sorted(SCENARIOS_DIR.glob("*.toml")) if SCENARIOS_DIR.is_dir() else []
+
+
+def resolve_shipped(spec: str | Path, folder: Path, what: str) -> Path:
+    """The ``what`` file for ``spec``: an existing path, else the shipped one of that name in ``folder``.
+
+    Raises:
+        ScenarioError: neither a file nor a shipped one; the message lists the shipped ones.
+    """
+    path = Path(spec).expanduser()
+    if path.exists():
+        return path
+    if path.name == str(spec):  # a bare name (no folder part) may be a shipped file
+        shipped = folder / f"{str(spec).removesuffix('.toml')}.toml"
+        if shipped.is_file():
+            return shipped
+        names = ", ".join(p.stem for p in sorted(folder.glob("*.toml"))) or "none"
+        raise ScenarioError(
+            f"{what} file not found: {spec} (nor is it a shipped {what}; shipped: {names})"
+        )
+    raise ScenarioError(f"{what} file not found: {spec}")
+
+
+def resolve_scenario(spec: str | Path) -> Path:
+    """The scenario file for ``spec``: an existing path, else a shipped scenario of that name."""
+    return resolve_shipped(spec, SCENARIOS_DIR, "scenario")
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file.
+    """Read and validate a scenario TOML file, or the shipped scenario of that name.
+
+    ``load_scenario("maneuver1_cylindrical")`` loads the shipped scenario (see ``crane-sim list``)
+    unless a file of that name exists in the current folder.
 
     Raises:
         ScenarioError: file missing or unreadable, malformed TOML (with line and column), or any
             invalid key or value; the message starts with the file name.
     """
-    path = Path(path).expanduser()
+    path = resolve_scenario(path)
     data = read_toml(path, "scenario")
     resolved = path.resolve()
     try:

@@ -10,8 +10,9 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from crane_sim.errors import ScenarioError
+from crane_sim.model.shipped import shipped_folder
 
-DEFAULT_URDF = Path(__file__).resolve().parents[2] / "models" / "crane.urdf"
+DEFAULT_URDF = shipped_folder("models") / "crane.urdf"
 
 
 class ParameterError(ScenarioError):

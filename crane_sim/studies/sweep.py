@@ -29,7 +29,6 @@ all cases overlaid, failed cases up to their failure), all or nothing.
 from __future__ import annotations
 
 import contextlib
-import copy
 import csv
 import itertools
 import json
@@ -49,12 +48,17 @@ from crane_sim.checks import check_keys, one_line, show
 from crane_sim.errors import CraneSimError, ScenarioError
 from crane_sim.io.results import Results, check_replaceable, staged_folder
 from crane_sim.io.scenario import (
-    TOP_LEVEL_KEYS,
+    DERIVED_KEYS,
+    SCENARIOS_DIR,
     Scenario,
+    check_dotted_key,
     check_name_and_description,
+    derived_keys,
     load_scenario,
+    override_scenario,
     parse_scenario,
     read_toml,
+    resolve_shipped,
 )
 
 __all__ = [
@@ -72,7 +76,7 @@ __all__ = [
     "write_sweep",
 ]
 
-SWEEPS_DIR = Path(__file__).resolve().parents[2] / "scenarios" / "sweeps"
+SWEEPS_DIR = SCENARIOS_DIR / "sweeps"
 """The shipped sweep files (``scenarios/sweeps/<name>.toml`` of the repository)."""
 
 CSV_NAME, JSON_NAME, CASES_DIR = "sweep.csv", "sweep.json", "cases"
@@ -81,9 +85,6 @@ SWEEP_FILES = frozenset({CSV_NAME, JSON_NAME, "figures", CASES_DIR})
 
 SWEEP_KEYS = ("name", "description", "base", "components", "grid")
 ERROR_COMPONENTS = ("ex", "ey", "ez")
-GRID_TABLES = tuple(k for k in TOP_LEVEL_KEYS if k not in ("name", "description"))
-DERIVED_KEYS = ("control.alpha", "control.gamma")
-"""Scenario keys whose default derives from other keys (section 6.3: α² = 8β, 32γ = αβ)."""
 
 FIGURE_COLUMNS = (
     "max_abs_ex_m",
@@ -136,37 +137,6 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def _assign(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set the dotted ``key`` of the nested scenario dict ``data``, creating missing tables."""
-    parts = key.split(".")
-    node = data
-    for depth, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
-        elif not isinstance(child, dict):
-            where = ".".join(parts[: depth + 1])
-            raise ScenarioError(
-                f'[grid] key "{key}": {where} is a value ({show(child)}), not a table'
-            )
-        node = child
-    node[parts[-1]] = copy.deepcopy(value)
-
-
-def _default_derived(base: Scenario) -> tuple[str, ...]:
-    """For a base built in Python: α and γ count as derived when they equal the default formula."""
-    control = base.control
-    if control is None:
-        return ()
-    assert control.alpha is not None and control.gamma is not None
-    derived = []
-    if math.isclose(control.alpha, math.sqrt(8.0 * control.beta), rel_tol=1e-12):
-        derived.append("control.alpha")
-    if math.isclose(control.gamma, control.alpha * control.beta / 32.0, rel_tol=1e-12):
-        derived.append("control.gamma")
-    return tuple(derived)
-
-
 def _normalise_grid(grid: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     items = grid.items() if isinstance(grid, Mapping) else grid
     try:
@@ -180,14 +150,10 @@ def _normalise_grid(grid: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
     clean: list[tuple[str, tuple[Any, ...]]] = []
     seen: set[str] = set()
     for key, values in pairs:
-        if not isinstance(key, str) or not key.strip():
-            raise ScenarioError(f"grid keys must be dotted scenario keys, got {show(key)}")
-        parts = key.split(".")
-        if len(parts) < 2 or parts[0] not in GRID_TABLES or not all(parts):
-            raise ScenarioError(
-                f'[grid] key "{key}" is not a dotted scenario key such as "control.beta" '
-                f"(its first part must be one of the tables {', '.join(GRID_TABLES)})"
-            )
+        try:
+            check_dotted_key(key)
+        except ScenarioError as exc:
+            raise ScenarioError(f"[grid] key {exc}") from None
         if key in seen:
             raise ScenarioError(f'[grid] key "{key}" is given twice')
         seen.add(key)
@@ -250,7 +216,7 @@ class Sweep:
         if len(set(components)) != len(components):
             raise ScenarioError(f"components lists a column twice: {show(list(components))}")
         object.__setattr__(self, "components", tuple(components))
-        derived = _default_derived(self.base) if self.derived is None else tuple(self.derived)
+        derived = derived_keys(self.base) if self.derived is None else tuple(self.derived)
         object.__setattr__(self, "derived", derived)
         if self.source is not None:
             object.__setattr__(self, "source", Path(self.source))
@@ -273,18 +239,6 @@ class Sweep:
             out.append((case_id, values))
         return out
 
-    def case_data(self, values: Sequence[Any]) -> dict[str, Any]:
-        """The base scenario's dict with the grid keys set to ``values`` (not yet validated)."""
-        data = self.base.to_dict()
-        data.pop("source", None)  # not a scenario key: parse_scenario takes it as an argument
-        assert self.derived is not None
-        for key in self.derived:
-            if key not in self.keys:
-                _assign(data, key, None)  # None = default, derived again from the case's values
-        for key, value in zip(self.keys, values, strict=True):
-            _assign(data, key, value)
-        return data
-
     def cases(self) -> list[tuple[str, Scenario]]:
         """(case id, validated scenario) per case, in order.
 
@@ -292,16 +246,11 @@ class Sweep:
             ScenarioError: a grid key or value is not allowed; the message names the case and the
                 key (``case control.bta=5: unknown key control.bta ...``).
         """
-        from crane_sim.runner import time_grid
-
-        base_dir = self.base.source.parent if self.base.source is not None else Path.cwd()
         out = []
         for case_id, values in self.case_values():
             try:
-                scenario = parse_scenario(
-                    self.case_data(values), base_dir, self.base.name, source=self.base.source
-                )
-                time_grid(scenario.trajectory.duration, scenario.solver.dt)
+                chosen = dict(zip(self.keys, values, strict=True))
+                scenario = override_scenario(self.base, chosen, self.derived)
             except ScenarioError as exc:
                 raise ScenarioError(f"case {case_id}: {one_line(str(exc))}") from exc
             out.append((case_id, scenario))
@@ -391,18 +340,7 @@ def resolve_sweep(spec: str | Path) -> Path:
     Raises:
         ScenarioError: neither a file nor a shipped sweep; the message lists the shipped ones.
     """
-    path = Path(spec).expanduser()
-    if path.exists():
-        return path
-    if path.name == str(spec):  # a bare name may be a shipped sweep
-        shipped = SWEEPS_DIR / f"{str(spec).removesuffix('.toml')}.toml"
-        if shipped.is_file():
-            return shipped
-        names = ", ".join(p.stem for p in sorted(SWEEPS_DIR.glob("*.toml"))) or "none"
-        raise ScenarioError(
-            f"sweep file not found: {spec} (nor is it a shipped sweep; shipped: {names})"
-        )
-    raise ScenarioError(f"sweep file not found: {spec}")
+    return resolve_shipped(spec, SWEEPS_DIR, "sweep")
 
 
 # --------------------------------------------------------------------------------------------------
