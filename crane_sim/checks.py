@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import difflib
 import math
+import numbers
+import re
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -20,12 +23,119 @@ Vector3 = tuple[float, float, float]
 
 def show(value: Any, limit: int = 80) -> str:
     """A short one-line repr of a user value for an error message."""
-    text = repr(value)
+    try:
+        text = repr(value)
+    except RecursionError:  # a value nested thousands of levels deep
+        return f"<a {type(value).__name__} nested too deeply to show>"
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
+    """A real number: int, float or a numpy integer/float scalar; never a bool (nor numpy's)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The physically sensible range of a numeric key: ``low`` (or above) to ``high``; units named.
+
+    Attributes:
+        low: smallest value allowed (None: no lower bound).
+        high: largest value allowed (None: no upper bound).
+        unit: the key's unit, shown in the message.
+        low_open: the lower bound itself is not allowed (``> low`` instead of ``>= low``).
+    """
+
+    low: float | None = None
+    high: float | None = None
+    unit: str = ""
+    low_open: bool = False
+
+    def allows(self, value: float) -> bool:
+        if self.low is not None and not (value > self.low if self.low_open else value >= self.low):
+            return False
+        return self.high is None or value <= self.high
+
+    def describe(self) -> str:
+        """The rule, e.g. ``>= 0.001 and <= 10 m``."""
+        parts = []
+        if self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+        if self.high is not None:
+            parts.append(f"<= {self.high:g}")
+        rule = " and ".join(parts) or "any finite number"
+        return f"{rule} {self.unit}".rstrip()
+
+
+TIME = Bounds(-1e6, 1e6, "s")
+"""A time of the scenario's clock: within about eleven days either side of t = 0."""
+FORCE = Bounds(-1e6, 1e6, "N")
+"""An external force component on the load (1 MN is far beyond any wind on a crane load)."""
+POSITION = Bounds(-1e4, 1e4, "m")
+"""A world coordinate of the load (10 km is beyond any crane's reach)."""
+
+BOUNDS: dict[str, Bounds] = {
+    # [crane]: the control model (eq. 2.1)
+    "crane.load_mass": Bounds(1e-3, 1e6, "kg"),
+    "crane.trolley_mass": Bounds(0.0, 1e6, "kg"),
+    "crane.bridge_inertia": Bounds(0.0, 1e9, "kg·m²"),
+    "crane.winch_inertia": Bounds(0.0, 1e4, "kg·m²"),
+    "crane.winch_radius": Bounds(1e-3, 10.0, "m"),
+    "crane.gravity": Bounds(0.1, 100.0, "m/s²"),
+    "crane.bridge_damping": Bounds(0.0, 1e6, "N·m·s"),
+    "crane.trolley_damping": Bounds(0.0, 1e6, "N·s/m"),
+    "crane.winch_damping": Bounds(0.0, 1e6, "N·m·s"),
+    # [crane] derived: what the winch puts on the hoist coordinate l
+    "crane.winch_inertia / crane.winch_radius²": Bounds(0.0, 1e7, "kg"),
+    "crane.winch_damping / crane.winch_radius²": Bounds(0.0, 1e7, "N·s/m"),
+    # [trajectory]
+    "trajectory.start": POSITION,
+    "trajectory.target": POSITION,
+    "trajectory.duration": Bounds(0.0, 1e6, "s", low_open=True),
+    "trajectory.accel_time": Bounds(0.0, 1e6, "s", low_open=True),
+    # [solver]
+    "solver.dt": Bounds(0.0, 1e3, "s", low_open=True),
+    "solver.tol": Bounds(1e-14, 1e-2),
+    # [control]: gains of (5.2)
+    "control.beta": Bounds(0.0, 1e4, "1/s²", low_open=True),
+    "control.alpha": Bounds(0.0, 1e3, "1/s"),
+    "control.gamma": Bounds(0.0, 1e5, "1/s³"),
+    # [plant]: the real crane
+    "plant.initial_offset": Bounds(-1e3, 1e3, "m"),
+    "plant.bridge_damping": Bounds(0.0, 1e6, "N·m·s"),
+    "plant.trolley_damping": Bounds(0.0, 1e6, "N·s/m"),
+    "plant.winch_damping": Bounds(0.0, 1e6, "N·m·s"),
+    "plant.winch_damping / crane.winch_radius²": Bounds(0.0, 1e7, "N·s/m"),
+    "plant.wind.peak": Bounds(0.0, 1e6, "N"),
+    "plant.wind.direction": Bounds(),
+    "plant.wind.start": TIME,
+    "plant.wind.end": TIME,
+    "plant.wind.times": TIME,
+    "plant.wind.forces": FORCE,
+}
+"""The allowed range of every numeric scenario key, by dotted key: the one place bounds live.
+
+:func:`number` and :func:`vector3` apply the entry of their key (a vector's to each component).
+Indices are ignored (``plant.wind.times[3]`` uses ``plant.wind.times``) and a ``*`` entry covers a
+table of names (``limits.inputs.*`` covers ``limits.inputs.M_b``). Keys of derived values (the
+winch's inertia on l, ...) are spelled as their formula; :func:`derived` checks them. A new key
+gets its range by adding a line here.
+"""
+
+
+def bounds_of(key: str) -> Bounds | None:
+    """The :data:`BOUNDS` entry of ``key`` (indices dropped; ``table.*`` as the fallback)."""
+    bare = re.sub(r"\[[^\]]*\]", "", key)
+    if bare in BOUNDS:
+        return BOUNDS[bare]
+    table, _, _ = bare.rpartition(".")
+    return BOUNDS.get(f"{table}.*") if table else None
+
+
+def _check_bounds(value: float, key: str, shown: Any) -> None:
+    bounds = bounds_of(key)
+    if bounds is not None and not bounds.allows(value):
+        raise ScenarioError(f"{key} must be {bounds.describe()}, got {show(shown)}")
 
 
 def number(
@@ -35,26 +145,64 @@ def number(
     gt: float | None = None,
     ge: float | None = None,
 ) -> float:
-    """Check that ``value`` is a finite int/float (bools are not numbers) within the bounds."""
+    """Check that ``value`` is a finite real number (bools are not) within the bounds.
+
+    The bounds are ``gt`` / ``ge`` and the key's entry in :data:`BOUNDS`. Returns a Python float.
+    """
     if not is_number(value):
         raise ScenarioError(f"{key} must be a number, got {show(value)} ({type(value).__name__})")
-    if not math.isfinite(value):
+    as_float = _as_float(value, key)
+    if not math.isfinite(as_float):
         raise ScenarioError(f"{key} must be a finite number, got {show(value)}")
-    if gt is not None and not value > gt:
+    if gt is not None and not as_float > gt:
         raise ScenarioError(f"{key} must be > {gt:g}, got {show(value)}")
-    if ge is not None and not value >= ge:
+    if ge is not None and not as_float >= ge:
         raise ScenarioError(f"{key} must be >= {ge:g}, got {show(value)}")
-    return float(value)
+    _check_bounds(as_float, key, value)
+    return as_float
+
+
+def _as_float(value: Any, key: str) -> float:
+    """``value`` as a Python float; a float32/float16 as its shortest decimal (0.01, not 0.0099...)."""
+    if isinstance(value, np.floating) and value.dtype.itemsize < 8:
+        return float(str(value))
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        raise ScenarioError(f"{key} must be a finite number, got {show(value)}") from None
+
+
+def integer(value: Any, key: str, *, ge: int | None = None) -> int:
+    """Check that ``value`` is an int (or a numpy integer; not a bool) within ``ge`` and BOUNDS."""
+    low = "" if ge is None else f" >= {ge}"
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool | np.bool_):
+        raise ScenarioError(
+            f"{key} must be an integer{low}, got {show(value)} ({type(value).__name__})"
+        )
+    as_int = int(value)
+    if ge is not None and as_int < ge:
+        raise ScenarioError(f"{key} must be an integer{low}, got {show(value)}")
+    _check_bounds(as_int, key, value)
+    return as_int
 
 
 def optional_number(value: Any, key: str, *, ge: float | None = None) -> float | None:
     return None if value is None else number(value, key, ge=ge)
 
 
+def derived(value: float, formula: str, given: str) -> float:
+    """Check a value derived from keys (``formula`` names it, ``given`` shows the keys' values)."""
+    bounds = bounds_of(formula)
+    if not math.isfinite(value) or (bounds is not None and not bounds.allows(value)):
+        rule = "finite" if bounds is None else bounds.describe()
+        raise ScenarioError(f"{formula} = {value:.6g} (from {given}) must be {rule}")
+    return value
+
+
 def vector3(value: Any, key: str, what: str = "[x, y, z]") -> Vector3:
-    """Check that ``value`` is a list/tuple/array of exactly 3 finite numbers."""
+    """Check that ``value`` is a list/tuple/array of exactly 3 finite numbers within BOUNDS."""
     if isinstance(value, np.ndarray):
-        value = value.tolist()
+        value = list(value) if value.ndim == 1 else value.tolist()  # numpy scalars: as number()
     if isinstance(value, str | bytes) or not isinstance(value, Sequence):
         raise ScenarioError(f"{key} must be a list of 3 numbers {what}, got {show(value)}")
     if len(value) != 3:
@@ -62,11 +210,14 @@ def vector3(value: Any, key: str, what: str = "[x, y, z]") -> Vector3:
             f"{key} must be a list of 3 numbers {what}, got {len(value)} entries: {show(value)}"
         )
     for item in value:
-        if not is_number(item) or not math.isfinite(item):
+        if not is_number(item) or not math.isfinite(_as_float(item, key)):
             raise ScenarioError(
                 f"{key} must be a list of 3 finite numbers {what}, got {show(value)}"
             )
-    return (float(value[0]), float(value[1]), float(value[2]))
+    x, y, z = (_as_float(item, key) for item in value)
+    for index, component in enumerate((x, y, z)):
+        _check_bounds(component, f"{key}[{index}]", value[index])
+    return (x, y, z)
 
 
 def choice(value: Any, key: str, allowed: Sequence[str]) -> str:

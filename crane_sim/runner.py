@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from crane_sim.checks import show
 from crane_sim.control.hybrid import (
     ClosedLoopError,
     ClosedLoopResult,
@@ -315,7 +316,15 @@ def run(scenario: Scenario) -> Results:
     feedforward (open loop) or the hybrid controller (5.2) drives the plant (the "real crane").
     A loop that has to stop raises :class:`StoppedRunError` whose ``results`` hold the samples
     up to then.
+
+    Raises:
+        ScenarioError: ``scenario`` is not a :class:`Scenario`.
     """
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(
+            "run() needs a Scenario, e.g. crane_sim.run(crane_sim.load_scenario(path)); got "
+            f"{show(scenario)} ({type(scenario).__name__})"
+        )
     start = time.perf_counter()
     if scenario.control is not None or scenario.plant is not None:
         return _run_with_plant(scenario, start)

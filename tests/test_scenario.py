@@ -389,7 +389,7 @@ def test_table_must_be_a_table(tmp_path: Path) -> None:
 @pytest.mark.parametrize("value", ["-5", "0"])
 def test_non_positive_mass(tmp_path: Path, value: str) -> None:
     msg = error_of(tmp_path, f"[crane]\nload_mass = {value}\n")
-    assert "crane.load_mass" in msg and value in msg and "> 0" in msg
+    assert "crane.load_mass" in msg and value in msg and ">= 0.001 and <= 1e+06 kg" in msg
 
 
 def test_urdf_not_found(tmp_path: Path) -> None:

@@ -56,8 +56,14 @@ class GustWind:
 
     @property
     def unit(self) -> np.ndarray:
-        """û, the unit direction, shape (3,)."""
+        """û, the unit direction, shape (3,).
+
+        The direction is scaled by its largest component first, so neither huge components
+        ([1e308, 1e308, 0]: the norm overflows) nor tiny ones ([1e-320, 0, 0]: it underflows)
+        lose the direction.
+        """
         d = np.asarray(self.direction, dtype=float)
+        d = d / np.abs(d).max()
         return d / np.linalg.norm(d)
 
     def force(self, t: np.ndarray | float) -> np.ndarray:

@@ -33,6 +33,8 @@ from crane_sim.checks import (
     Vector3,
     check_keys,
     choice,
+    derived,
+    integer,
     number,
     one_line,
     optional_number,
@@ -42,6 +44,7 @@ from crane_sim.checks import (
 )
 from crane_sim.control.wind import WIND_KINDS, GustWind, TableWind, Wind
 from crane_sim.errors import ScenarioError
+from crane_sim.io.size import check_size
 from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
 from crane_sim.model.shipped import shipped_folder
 
@@ -102,9 +105,9 @@ class TrajectorySpec:
         choice(self.kind, "trajectory.kind", TRAJECTORY_KINDS)
         object.__setattr__(self, "start", vector3(self.start, "trajectory.start"))
         object.__setattr__(self, "target", vector3(self.target, "trajectory.target"))
-        duration = number(self.duration, "trajectory.duration", gt=0.0)
+        duration = number(self.duration, "trajectory.duration")
         object.__setattr__(self, "duration", duration)
-        accel = number(self.accel_time, "trajectory.accel_time", gt=0.0)
+        accel = number(self.accel_time, "trajectory.accel_time")
         if accel > duration / 2:
             raise ScenarioError(
                 f"trajectory.accel_time = {show(self.accel_time)} must be <= "
@@ -147,15 +150,9 @@ class SolverSpec:
 
     def __post_init__(self) -> None:
         choice(self.method, "solver.method", SOLVER_METHODS)
-        object.__setattr__(self, "dt", number(self.dt, "solver.dt", gt=0.0))
-        object.__setattr__(self, "tol", number(self.tol, "solver.tol", gt=0.0))
-        if not isinstance(self.max_iter, int) or isinstance(self.max_iter, bool):
-            raise ScenarioError(
-                f"solver.max_iter must be an integer >= 1, got {show(self.max_iter)} "
-                f"({type(self.max_iter).__name__})"
-            )
-        if self.max_iter < 1:
-            raise ScenarioError(f"solver.max_iter must be an integer >= 1, got {self.max_iter}")
+        object.__setattr__(self, "dt", number(self.dt, "solver.dt"))
+        object.__setattr__(self, "tol", number(self.tol, "solver.tol"))
+        object.__setattr__(self, "max_iter", integer(self.max_iter, "solver.max_iter", ge=1))
 
     @property
     def bdf_order(self) -> int | None:
@@ -184,13 +181,20 @@ class ControlSpec:
 
     def __post_init__(self) -> None:
         choice(self.mode, "control.mode", CONTROL_MODES)
-        beta = number(self.beta, "control.beta", gt=0.0)
-        alpha = optional_number(self.alpha, "control.alpha", ge=0.0)
+        beta = number(self.beta, "control.beta")
+        alpha = optional_number(self.alpha, "control.alpha")
         if alpha is None:
             alpha = math.sqrt(8.0 * beta)
-        gamma = optional_number(self.gamma, "control.gamma", ge=0.0)
+        gamma = optional_number(self.gamma, "control.gamma")
         if gamma is None:
-            gamma = alpha * beta / 32.0
+            given = f"α β / 32, α = {alpha:g}, β = {beta:g}"
+            gamma = derived(alpha * beta / 32.0, "control.gamma", given)
+        if gamma > alpha * beta:
+            raise ScenarioError(
+                f"control.gamma = {gamma:g} must be <= control.alpha × control.beta = "
+                f"{alpha * beta:g}: with a larger γ the load error of (5.2), c''' + α c'' + β c' "
+                "+ γ c = 0, grows without bound (Routh-Hurwitz)"
+            )
         object.__setattr__(self, "beta", beta)
         object.__setattr__(self, "alpha", alpha)
         object.__setattr__(self, "gamma", gamma)
@@ -224,7 +228,7 @@ class PlantSpec:
         offset = vector3(self.initial_offset, "plant.initial_offset", "[dx, dy, dz]")
         object.__setattr__(self, "initial_offset", offset)
         for name in ("bridge_damping", "trolley_damping", "winch_damping"):
-            value = optional_number(getattr(self, name), f"plant.{name}", ge=0.0)
+            value = optional_number(getattr(self, name), f"plant.{name}")
             object.__setattr__(self, name, value)
         if self.wind is not None and not isinstance(self.wind, GustWind | TableWind):
             raise ScenarioError(
@@ -248,6 +252,16 @@ class PlantSpec:
         if self.wind is None:
             return np.zeros((3, np.atleast_1d(np.asarray(t, dtype=float)).size))
         return self.wind.force(t)
+
+
+_SCENARIO_PARTS: tuple[tuple[str, type, bool], ...] = (
+    ("crane", CraneParameters, False),
+    ("trajectory", TrajectorySpec, False),
+    ("solver", SolverSpec, False),
+    ("control", ControlSpec, True),
+    ("plant", PlantSpec, True),
+)
+"""(attribute, type, may be None) of a :class:`Scenario`'s parts."""
 
 
 def check_name_and_description(name: Any, description: Any) -> None:
@@ -286,6 +300,18 @@ class Scenario:
 
     def __post_init__(self) -> None:
         check_name_and_description(self.name, self.description)
+        for name, kind, optional in _SCENARIO_PARTS:
+            value = getattr(self, name)
+            if not isinstance(value, kind) and not (optional and value is None):
+                allowed = f"a {kind.__name__}" + (" or None" if optional else "")
+                raise ScenarioError(
+                    f"Scenario({name}=...) must be {allowed} (the [{name}] table of a scenario "
+                    f"file), got {show(value)} ({type(value).__name__})"
+                )
+        if self.plant is not None and self.plant.winch_damping is not None:
+            damping, radius = self.plant.winch_damping, self.crane.winch_radius
+            given = f"plant.winch_damping = {damping:g}, crane.winch_radius = {radius:g}"
+            derived(damping / radius**2, "plant.winch_damping / crane.winch_radius²", given)
         limit = self.trajectory.duration / 10.0
         if self.solver.dt > limit * (1.0 + 1e-12):
             raise ScenarioError(
@@ -298,7 +324,13 @@ class Scenario:
                 "control.mode = 'hybrid' needs an inverse model to advance in the loop: "
                 "solver.method must be one of bdf1 … bdf5, got 'flat'"
             )
+        with_plant = self.control is not None or self.plant is not None
+        check_size(self.trajectory.duration, self.solver.dt, with_plant)  # before any allocation
         if self.source is not None:
+            if not isinstance(self.source, str | Path):
+                raise ScenarioError(
+                    f"Scenario(source=...) must be a path or None, got {show(self.source)}"
+                )
             object.__setattr__(self, "source", Path(self.source))
 
     @property
@@ -608,13 +640,48 @@ def read_toml(path: Path, what: str) -> dict[str, Any]:
         where = "is a folder, not a file" if path.is_dir() else "not found"
         raise ScenarioError(f"{what} file {where}: {path}")
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {one_line(str(exc))}") from exc
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise ScenarioError(
+            f"{path}: arrays or inline tables nested too deeply to parse; {what} files nest at "
+            f"most {MAX_NESTING} levels"
+        ) from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not a UTF-8 text file ({exc.reason})") from exc
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the {what} file: {exc.strerror}") from exc
+    deep = _too_deep(data)
+    if deep is not None:
+        shown = deep if len(deep) <= 60 else f"{deep[:57]}..."
+        raise ScenarioError(
+            f"{path}: {shown} nests tables, arrays or dotted keys more than "
+            f"{MAX_NESTING} levels deep; {what} files nest at most {MAX_NESTING} levels"
+        )
+    return data
+
+
+MAX_NESTING = 16
+"""Deepest nesting of tables, arrays and dotted keys a scenario or sweep file may have (the
+deepest real one, plant.wind.forces[i][k], has 4 levels)."""
+
+
+def _too_deep(value: Any, where: str = "", depth: int = 0) -> str | None:
+    """The key (``a.b[0][1]``) of the first value nested deeper than MAX_NESTING, or None."""
+    if depth > MAX_NESTING:
+        return where
+    if isinstance(value, Mapping):
+        items: Any = ((f"{where}.{k}" if where else str(k), v) for k, v in value.items())
+    elif isinstance(value, list):
+        items = ((f"{where}[{i}]", v) for i, v in enumerate(value))
+    else:
+        return None
+    for key, item in items:
+        found = _too_deep(item, key, depth + 1)
+        if found is not None:
+            return found
+    return None
 
 
 SCENARIOS_DIR = shipped_folder("scenarios")

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from crane_sim.checks import derived, number, show
 from crane_sim.errors import ScenarioError
 from crane_sim.model.shipped import shipped_folder
 
@@ -48,27 +49,23 @@ class CraneParameters:
     winch_damping: float = 0.0
 
     def __post_init__(self) -> None:
-        positive = ("load_mass", "winch_radius", "gravity")
-        non_negative = (
-            "trolley_mass",
-            "bridge_inertia",
-            "winch_inertia",
-            "bridge_damping",
-            "trolley_damping",
-            "winch_damping",
-        )
-        for f in fields(self):
-            if f.name == "urdf":
-                continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ParameterError(f"crane.{f.name} must be a number, got {value!r}")
-            if value != value or value in (float("inf"), float("-inf")):
-                raise ParameterError(f"crane.{f.name} must be finite, got {value!r}")
-            if f.name in positive and value <= 0:
-                raise ParameterError(f"crane.{f.name} must be > 0, got {value!r}")
-            if f.name in non_negative and value < 0:
-                raise ParameterError(f"crane.{f.name} must be >= 0, got {value!r}")
+        try:
+            for f in fields(self):
+                if f.name != "urdf":  # ranges: crane_sim.checks.BOUNDS
+                    value = number(getattr(self, f.name), f"crane.{f.name}")
+                    object.__setattr__(self, f.name, value)
+            radius = f"crane.winch_radius = {self.winch_radius:g}"
+            for name in ("winch_inertia", "winch_damping"):  # J_w / r_w², D_α / r_w² on l
+                value = getattr(self, name)
+                on_hoist = value / self.winch_radius**2
+                given = f"crane.{name} = {value:g}, {radius}"
+                derived(on_hoist, f"crane.{name} / crane.winch_radius²", given)
+        except ScenarioError as exc:
+            raise ParameterError(str(exc)) from None
+        if not isinstance(self.urdf, str | Path):
+            raise ParameterError(
+                f"crane.urdf must be a path, got {show(self.urdf)} ({type(self.urdf).__name__})"
+            )
         object.__setattr__(self, "urdf", Path(self.urdf))
         if not self.urdf.is_file():
             raise ParameterError(f"crane.urdf: file not found: {self.urdf}")
