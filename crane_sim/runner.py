@@ -20,7 +20,7 @@ from crane_sim.control.hybrid import (
     simulate,
 )
 from crane_sim.control.plant import Plant
-from crane_sim.errors import InfeasibleMotionError
+from crane_sim.errors import InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.feasibility import check_motion
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.inverse.reactions import constraint_reactions

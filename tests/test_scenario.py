@@ -281,7 +281,9 @@ def test_with_overrides_takes_every_dotted_key_a_sweep_takes() -> None:
     assert s.with_overrides(**{"crane.load_mass": None}).crane == base.crane  # None: the default
     with pytest.raises(ScenarioError, match=r"unknown key control\.bta.*did you mean 'beta'"):
         base.with_overrides(**{"control.bta": 5})
-    with pytest.raises(ScenarioError, match=r"crane\.load_mass must be > 0, got -1"):
+    with pytest.raises(
+        ScenarioError, match=r"crane\.load_mass must be >= 0.001 and <= 1e\+06 kg, got -1"
+    ):
         base.with_overrides(**{"crane.load_mass": -1})
     with pytest.raises(ScenarioError, match=r'"beta" is not a dotted scenario key'):
         base.with_overrides(beta=5)

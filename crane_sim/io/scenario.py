@@ -318,14 +318,14 @@ class Scenario:
                 f"solver.dt = {self.solver.dt:g} is too large: must be <= trajectory.duration / 10"
                 f" = {limit:g} s"
             )
-        time_grid(self.trajectory.duration, self.solver.dt)
+        with_plant = self.control is not None or self.plant is not None
+        check_size(self.trajectory.duration, self.solver.dt, with_plant)  # before any allocation
+        whole_steps(self.trajectory.duration, self.solver.dt)
         if self.closed_loop and self.solver.method == "flat":
             raise ScenarioError(
                 "control.mode = 'hybrid' needs an inverse model to advance in the loop: "
                 "solver.method must be one of bdf1 … bdf5, got 'flat'"
             )
-        with_plant = self.control is not None or self.plant is not None
-        check_size(self.trajectory.duration, self.solver.dt, with_plant)  # before any allocation
         if self.source is not None:
             if not isinstance(self.source, str | Path):
                 raise ScenarioError(
@@ -391,13 +391,19 @@ def _plain(obj: Any) -> Any:
     return obj
 
 
-def time_grid(duration: float, dt: float) -> np.ndarray:
-    """t_i = i Δt from 0 to the duration; the duration must be a whole number of steps."""
+def whole_steps(duration: float, dt: float) -> int:
+    """The number of steps Δt in the duration; ScenarioError unless it is a whole number."""
     steps = round(duration / dt)
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
         raise ScenarioError(
             f"solver.dt = {dt} does not divide trajectory.duration = {duration} into whole steps"
         )
+    return steps
+
+
+def time_grid(duration: float, dt: float) -> np.ndarray:
+    """t_i = i Δt from 0 to the duration; the duration must be a whole number of steps."""
+    steps = whole_steps(duration, dt)
     return np.arange(steps + 1) * (duration / steps)
 
 
