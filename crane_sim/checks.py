@@ -93,6 +93,9 @@ BOUNDS: dict[str, Bounds] = {
     "trajectory.target": POSITION,
     "trajectory.duration": Bounds(0.0, 1e6, "s", low_open=True),
     "trajectory.accel_time": Bounds(0.0, 1e6, "s", low_open=True),
+    "trajectory.points": POSITION,
+    "trajectory.times": Bounds(0.0, 1e6, "s"),
+    "trajectory.node_spacing": Bounds(0.0, 1e6, "s", low_open=True),
     # [solver]
     "solver.dt": Bounds(0.0, 1e3, "s", low_open=True),
     "solver.tol": Bounds(1e-14, 1e-2),
@@ -112,6 +115,11 @@ BOUNDS: dict[str, Bounds] = {
     "plant.wind.end": TIME,
     "plant.wind.times": TIME,
     "plant.wind.forces": FORCE,
+    # [limits]: bounds the motion must keep (the units depend on the named input or joint)
+    "limits.max_swing": Bounds(0.0, math.pi / 2, "rad", low_open=True),
+    "limits.min_tension": Bounds(0.0, 1e8, "N", low_open=True),
+    "limits.inputs.*": Bounds(0.0, 1e9, low_open=True),
+    "limits.speeds.*": Bounds(0.0, 1e4, low_open=True),
 }
 """The allowed range of every numeric scenario key, by dotted key: the one place bounds live.
 

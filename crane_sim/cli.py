@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
-from crane_sim.errors import CraneSimError, ScenarioError
+from crane_sim.errors import CraneSimError, LimitViolationError, ScenarioError
 from crane_sim.io.results import RUN_FILES, OutputFolderError, check_replaceable
 from crane_sim.io.scenario import (
     SCENARIOS_DIR,
@@ -187,6 +187,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--spawn",
         action="store_true",
         help="also open the recording in a Rerun viewer (spawns one); not with --no-rerun",
+    )
+    run.add_argument(
+        "--allow-violations",
+        action="store_true",
+        help="exit 0 even when the motion exceeds a limit of [limits] or of the URDF (the "
+        "results and summary.json's limit report are written either way)",
     )
     run.add_argument(
         "--quiet",
@@ -423,6 +429,14 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         raise failure
     if args.spawn:
         _spawn_viewer(folder / "recording.rrd")
+    violation = results.summary.get("limits", {}).get("first_violation")
+    if violation is not None and not args.allow_violations:
+        from crane_sim.plan.limits import LimitReport
+
+        message = LimitReport({}, violation).message()
+        raise LimitViolationError(
+            f"{message}; the results are in {folder} (pass --allow-violations to accept them)"
+        )
     return EXIT_OK
 
 
@@ -560,6 +574,7 @@ def _report(
                 f"max {solver['newton_iterations_max']}",
             )
         )
+    rows.extend(limit_rows(summary.get("limits")))
     loop = summary.get("closed_loop")
     if loop is not None:
         peak = loop["max_abs_error_m"]
@@ -572,6 +587,22 @@ def _report(
     width = max((len(label) for label, _ in rows), default=0)
     for label, value in rows:
         print(f"  {label:<{width}}  {value}", file=out)
+
+
+def limit_rows(limits: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """Report rows: each limit's peak against its bound, its use and when it was first exceeded."""
+    rows: list[tuple[str, str]] = []
+    for key, check in ((limits or {}).get("checks") or {}).items():
+        use = check["use"]
+        text = (
+            f"{'least' if key == 'min_tension' else 'peak'} {check['peak']:.4g} of "
+            f"{check['limit']:.4g} {check['unit']} ({check['source']})"
+        )
+        text += f", use {100 * use:.1f} %" if use is not None else ""
+        if check["first_exceeded_s"] is not None:
+            text += f", EXCEEDED from t = {check['first_exceeded_s']:.4g} s"
+        rows.append((f"limit {key}", text))
+    return rows
 
 
 def _millimetres(error: dict[str, float]) -> str:

@@ -30,3 +30,7 @@ class SolverError(CraneSimError):
     def __init__(self, message: str, time: float | None = None) -> None:
         super().__init__(message)
         self.time = time
+
+
+class LimitViolationError(CraneSimError):
+    """A motion exceeded a limit of the scenario's [limits] table (or a URDF default)."""

@@ -35,7 +35,8 @@ from crane_sim.io.results import (
 from crane_sim.io.scenario import PlantSpec, Scenario, time_grid
 from crane_sim.model.crane import CraneModel
 from crane_sim.model.system import SystemEvaluator
-from crane_sim.plan.paths import make_path
+from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, rope_swing
+from crane_sim.plan.splines import TablePath
 
 
 class StoppedRunError(ClosedLoopError):
@@ -81,9 +82,32 @@ class InverseSolution:
 def reference_path(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The time grid and γ_d with its derivatives (5, 3, N) of the scenario's load path."""
     spec = scenario.trajectory
-    path = make_path(spec.kind, spec.start, spec.target, spec.duration, spec.accel_time)
     t = time_grid(spec.duration, scenario.solver.dt)
-    return t, path.reference(t)
+    return t, spec.path().reference(t)
+
+
+def _path_summary(scenario: Scenario) -> dict[str, Any]:
+    """The path's waypoints and, for a table, how far its C⁴ fit is from the table."""
+    path = scenario.trajectory.path()
+    out: dict[str, Any] = {"kind": path.kind, "waypoints": path.waypoints.tolist()}
+    if isinstance(path, TablePath):
+        out["fit_max_residual_m"] = path.max_residual
+        out["fit_rms_residual_m"] = path.rms_residual
+    return out
+
+
+def limit_report(
+    scenario: Scenario, crane: CraneModel, t: np.ndarray, dq: np.ndarray, u: np.ndarray,
+    swing: np.ndarray, tension: np.ndarray,
+) -> LimitReport:  # fmt: skip
+    """Use of every limit (scenario's [limits], URDF defaults) along a motion (q̇ in paper order)."""
+    limits = resolve_limits(scenario.limits, crane.system)
+    return check_limits(limits, t, u, crane.to_pin(dq), swing, tension)
+
+
+def _swing(crane: CraneModel, q: np.ndarray) -> np.ndarray:
+    """The rope's angle from the vertical along q (paper order) [rad]."""
+    return rope_swing(crane.system, crane.to_pin(q))
 
 
 def preflight(scenario: Scenario, crane: CraneModel | None = None) -> None:
@@ -93,6 +117,7 @@ def preflight(scenario: Scenario, crane: CraneModel | None = None) -> None:
     or a coordinate outside its joint limits, before any DAE solver can diverge on such a path.
     """
     crane = crane or CraneModel.from_parameters(scenario.crane)
+    resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
     t, reference = reference_path(scenario)
     FlatnessSolver(crane).motion(t, reference)
     if scenario.plant is not None:
@@ -184,12 +209,16 @@ def _input_figures(u: np.ndarray) -> dict[str, float | None]:
     }
 
 
-def _summary(scenario: Scenario, sol: InverseSolution, wall: float) -> dict[str, Any]:
+def _summary(
+    scenario: Scenario, sol: InverseSolution, wall: float, limits: LimitReport
+) -> dict[str, Any]:
     violation = np.linalg.norm(sol.load - sol.reference[0], axis=0)
     sv = sol.singular_values
     rank = (sv > SINGULAR_VALUE_RANK_TOL * sv[:, :1]).sum(axis=1)
     return {
         "scenario": scenario.to_dict(),
+        "path": _path_summary(scenario),
+        "limits": limits.to_dict(),
         "solver": sol.stats,
         "wall_time_s": wall,
         "errors": {"max_constraint_violation_m": float(violation.max())},
@@ -204,14 +233,21 @@ def _summary(scenario: Scenario, sol: InverseSolution, wall: float) -> dict[str,
     }
 
 
-def _open_loop_results(scenario: Scenario, sol: InverseSolution, wall: float) -> Results:
+def _open_loop_results(
+    scenario: Scenario, sol: InverseSolution, crane: CraneModel, wall: float
+) -> Results:
+    swing = _swing(crane, sol.q)
+    limits = limit_report(scenario, crane, sol.t, sol.dq, sol.u, swing, sol.reactions[2])
     columns: dict[str, np.ndarray] = {"t": sol.t}
     columns.update(zip(STATE_COLUMNS, np.vstack([sol.q, sol.dq]), strict=True))
     columns.update(zip(INPUT_COLUMNS, sol.u, strict=True))
     load_rows = np.vstack([sol.load, sol.reference[0], sol.reactions[2:3]])
     columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
-    extra = {"reference": sol.reference, "ddq": sol.ddq, "reactions": sol.reactions}
-    return Results(columns=columns, summary=_summary(scenario, sol, wall), extra=extra)
+    extra = {
+        "reference": sol.reference, "ddq": sol.ddq, "reactions": sol.reactions,
+        "swing": swing,
+    }  # fmt: skip
+    return Results(columns=columns, summary=_summary(scenario, sol, wall, limits), extra=extra)
 
 
 def plant_crane(scenario: Scenario) -> CraneModel:
@@ -251,7 +287,10 @@ def _closed_loop_results(
     load_rows = np.vstack([loop.load, sol.reference[0][:, :count], reactions[2:3]])
     columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
     columns.update(zip(CLOSED_LOOP_COLUMNS, np.vstack([loop.u_ff, loop.error]), strict=True))
-    summary = _summary(scenario, sol, wall)
+    states_q, states_dq = crane.to_paper(loop.q), crane.to_paper(loop.v)
+    swing = _swing(crane, states_q)
+    limits = limit_report(scenario, crane, loop.t, states_dq, loop.u, swing, reactions[2])
+    summary = _summary(scenario, sol, wall, limits)
     summary["errors"] = {
         "max_constraint_violation_m": float(np.linalg.norm(loop.error, axis=0).max()),
         "feedforward_max_constraint_violation_m": summary["errors"]["max_constraint_violation_m"],
@@ -277,7 +316,10 @@ def _closed_loop_results(
             "p50": float(np.percentile(loop.step_times, 50) * 1e6),
             "p99": float(np.percentile(loop.step_times, 99) * 1e6),
         }
-    extra = {"reference": sol.reference, "reactions": reactions, "feedforward": sol}
+    extra = {
+        "reference": sol.reference, "reactions": reactions, "feedforward": sol,
+        "swing": swing,
+    }  # fmt: skip
     return Results(columns=columns, summary=summary, extra=extra)
 
 
@@ -328,5 +370,6 @@ def run(scenario: Scenario) -> Results:
     start = time.perf_counter()
     if scenario.control is not None or scenario.plant is not None:
         return _run_with_plant(scenario, start)
-    sol = solve_inverse(scenario)
-    return _open_loop_results(scenario, sol, time.perf_counter() - start)
+    crane = CraneModel.from_parameters(scenario.crane)
+    sol = solve_inverse(scenario, crane)
+    return _open_loop_results(scenario, sol, crane, time.perf_counter() - start)

@@ -30,9 +30,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from crane_sim.io.results import CLOSED_LOOP_COLUMNS, Results
-from crane_sim.plan.paths import make_path
+from crane_sim.plan.paths import RestToRestProfile
 
-__all__ = ["ERROR_COLUMNS", "FIGURES_DIR", "write_figures", "write_gain_study"]
+__all__ = ["ERROR_COLUMNS", "FIGURES_DIR", "limits_figure", "write_figures", "write_gain_study"]
 
 FIGURES_DIR = "figures"
 """Sub-folder of the output folder that receives the PNGs (DESIGN.md: ``DIR/figures/*.png``)."""
@@ -45,6 +45,7 @@ MM_PER_M = 1000.0
 _TIME_LABEL = "t [s]"
 _REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
 _PHASE_STYLE = {"color": "0.6", "linestyle": ":", "linewidth": 0.9}
+_LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 
 # column -> (axis label with unit, factor from SI): angles in degrees, everything else SI
 _QUANTITIES: dict[str, tuple[str, float]] = {
@@ -85,10 +86,11 @@ class Curve:
 
 @dataclass(frozen=True)
 class Panel:
-    """One axes of a time-series figure: y label (with unit) and its curves."""
+    """One axes of a time-series figure: y label (with unit), its curves, limit levels (dashed)."""
 
     ylabel: str
     curves: tuple[Curve, ...]
+    levels: tuple[float, ...] = ()
 
 
 def _style(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
@@ -128,6 +130,8 @@ def _time_figure(
         times = [t if c.t is None else c.t for c in panel.curves]
         for curve, ct in zip(panel.curves, times, strict=True):
             ax.plot(ct, curve.values, label=curve.label, **curve.style)
+        for k, level in enumerate(panel.levels):
+            ax.axhline(level, label="limit" if k == 0 else None, **_LIMIT_STYLE)
         ax.set_xlim(min(ct[0] for ct in times), max(ct[-1] for ct in times))
         _style(ax, _TIME_LABEL, panel.ylabel)
     for ax in axes[len(panels) :]:
@@ -164,13 +168,18 @@ def _has(results: Results, columns: Iterable[str]) -> bool:
     return all(c in results.columns for c in columns)
 
 
+def _has_profile(results: Results) -> bool:
+    """Is the load path travelled by profile (6.2)? (not for timed waypoints and tables)"""
+    traj = _scenario(results).get("trajectory") or {}
+    return traj.get("kind") in ("line", "cylindrical") or (
+        traj.get("kind") == "waypoints" and not traj.get("times")
+    )
+
+
 def fig3_profile(results: Results, folder: Path) -> Path:
     """Fig. 3: reference function s(t) of eq. (6.2) and its 1st-4th time derivatives."""
     traj = _scenario(results)["trajectory"]
-    path = make_path(
-        traj["kind"], traj["start"], traj["target"], traj["duration"], traj["accel_time"]
-    )
-    derivs = path.profile.derivatives(results.t)
+    derivs = RestToRestProfile(traj["duration"], traj["accel_time"]).derivatives(results.t)
     panels = [Panel(lab, (Curve(d),)) for lab, d in zip(_PROFILE_LABELS, derivs, strict=True)]
     title = (
         f"Fig. 3: reference function s(t) of eq. (6.2) and its time derivatives\n"
@@ -200,6 +209,11 @@ def fig4_paths(results: Results, folder: Path) -> Path:
         top.plot(results["x"], results["y"], color="tab:orange", label="actual load path")
     top.plot(*trolley, color="0.55", linewidth=1.0, linestyle="--", label="trolley path (z = 0)")
     top.plot(0.0, 0.0, "k+", markersize=14, markeredgewidth=2.0, label="tower axis")
+    waypoints = np.asarray((results.summary.get("path") or {}).get("waypoints") or np.zeros((0, 3)))
+    marks = waypoints[1:-1] if waypoints.shape[0] > 2 else np.zeros((0, 3))
+    waypoint_style = {"color": "tab:purple", "markersize": 6, "linestyle": "none"}
+    if marks.size:
+        top.plot(*marks[:, :2].T, "D", label="waypoints", **waypoint_style)
     _mark_ends(top, ref[:2, 0], ref[:2, -1])
     top.set_aspect("equal", adjustable="datalim")
     _style(top, "x [m]", "y [m]", "top view")
@@ -212,6 +226,8 @@ def fig4_paths(results: Results, folder: Path) -> Path:
     view.plot([0.0, 0.0], [0.0, 0.0], [0.0, ref[2].min() - 1.0], "k-", linewidth=2.0, label="tower")
     for k in (0, -1):  # ropes at the start and the target
         view.plot(*np.column_stack([[*trolley[:, k], 0.0], ref[:, k]]), color="0.3", linewidth=0.8)
+    if marks.size:
+        view.plot(*marks.T, "D", label="waypoints", **waypoint_style)
     _mark_ends(view, ref[:, 0], ref[:, -1])
     view.set_zlabel("z [m]")
     view.set_aspect("equal")
@@ -220,9 +236,30 @@ def fig4_paths(results: Results, folder: Path) -> Path:
     return _save(fig, folder / "fig4_paths.png")
 
 
+def _limit_checks(results: Results) -> dict[str, Any]:
+    return (results.summary.get("limits") or {}).get("checks") or {}
+
+
+def _with_bounds(panel: Panel, bound: float | None, factor: float, symmetric: bool) -> Panel:
+    """The panel with dashed lines at ±bound (or at bound only) of a limit."""
+    if bound is None:
+        return panel
+    levels = (bound * factor, -bound * factor) if symmetric else (bound * factor,)
+    return Panel(panel.ylabel, panel.curves, levels)
+
+
 def fig5_motion(results: Results, folder: Path) -> Path:
-    """Fig. 5: crane motion (φ, s, l, θ1, θ2) and control (M_b, F, M_w) over time."""
-    panels = [_column_panel(results, name) for name in _MOTION]
+    """Fig. 5: crane motion (φ, s, l, θ1, θ2) and control (M_b, F, M_w) over time, with limits."""
+    checks = _limit_checks(results)
+    panels = [
+        _with_bounds(
+            _column_panel(results, name),
+            (checks.get(f"inputs.{name}") or {}).get("limit"),
+            _QUANTITIES[name][1],
+            symmetric=True,
+        )
+        for name in _MOTION
+    ]
     title = f"Fig. 5: crane motion and control ({_run_name(results)})"
     return _time_figure(
         results.t, panels, title, folder / "fig5_motion.png", ncols=2, marks=_phase_marks(results)
@@ -260,11 +297,69 @@ def error_figure(results: Results, folder: Path) -> Path:
     )
 
 
+def limits_panels(
+    t: np.ndarray, series: Mapping[str, np.ndarray], checks: Mapping[str, Any]
+) -> list[Panel]:
+    """Panels of every limited quantity against its bound: inputs, swing, tension, speeds.
+
+    ``series`` maps a limit key ("inputs.M_b", "speeds.phi", "max_swing", "min_tension") to its
+    values; ``checks`` is a limit report's "checks" dict. Swing is drawn in degrees.
+    """
+    panels = []
+    for key, check in checks.items():
+        if key not in series:
+            continue
+        scale = np.degrees(1.0) if key == "max_swing" else 1.0
+        unit = "deg" if key == "max_swing" else check["unit"]
+        name = {"max_swing": "rope swing", "min_tension": "rope tension"}.get(key, key)
+        symmetric = key.startswith(("inputs.", "speeds."))
+        levels = (check["limit"] * scale,) + ((-check["limit"] * scale,) if symmetric else ())
+        use = "" if check["use"] is None else f", use {100 * check['use']:.1f} %"
+        curve = Curve(np.asarray(series[key]) * scale, f"{name}{use}", t=t)
+        panels.append(Panel(f"{name} [{unit}]", (curve,), levels))
+    return panels
+
+
+def limits_figure(
+    t: np.ndarray,
+    series: Mapping[str, np.ndarray],
+    checks: Mapping[str, Any],
+    title: str,
+    path: Path,
+) -> Path:
+    """Every limited quantity against its bound (dashed), two columns."""
+    return _time_figure(t, limits_panels(t, series, checks), title, path, ncols=2)
+
+
+def _limit_series(results: Results) -> dict[str, np.ndarray]:
+    """The run's values of every limited quantity, by limit key."""
+    series = {
+        f"inputs.{name}": results[name] for name in ("M_b", "F", "M_w") if name in results.columns
+    }
+    series.update(
+        {f"speeds.{c}": results[f"d{c}"] for c in _MOTION[:5] if f"d{c}" in results.columns}
+    )
+    if "swing" in results.extra:
+        series["max_swing"] = results.extra["swing"]
+    series["min_tension"] = results["tension"]
+    return series
+
+
+def fig_limits(results: Results, folder: Path) -> Path:
+    """The run's inputs, swing, tension and speeds against their limits."""
+    checks = _limit_checks(results)
+    title = f"Limits: inputs, rope swing, tension and speeds against their bounds ({_run_name(results)})"
+    return limits_figure(results.t, _limit_series(results), checks, title, folder / "limits.png")
+
+
 def write_figures(results: Results, folder: Path) -> list[Path]:
     """Write the run's figures into ``folder / "figures"`` (created) and return their paths."""
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
-    writers = [fig3_profile, fig4_paths, fig5_motion]
+    writers = [fig3_profile] if _has_profile(results) else []
+    writers += [fig4_paths, fig5_motion]
+    if _limit_checks(results):
+        writers.append(fig_limits)
     if _has(results, CLOSED_LOOP_COLUMNS):
         writers.append(fig6_closed_loop)
     if _has(results, ERROR_COLUMNS):

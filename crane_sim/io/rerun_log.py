@@ -18,6 +18,7 @@ paths (``ENTITY_PATHS``; ``{joint}`` / ``{name}`` are filled in per coordinate):
 ``rope``                           line strip trolley (s cos φ, s sin φ, 0) -> load (x, y, z)
 ``load/path``                      static line strip of the actual load path (x, y, z)
 ``reference/path``                 static line strip of the reference path (x_ref, y_ref, z_ref)
+``reference/waypoints``            static points: the path's waypoints (start and target included)
 ``plots/q/{name}``                 scalars phi, s, l, theta1, theta2 [rad, m]
 ``plots/u/{name}``                 scalars M_b, F, M_w [N·m, N, N·m] (applied inputs)
 ``plots/u/{name}/feedforward``     closed loop only: M_b_ff, F_ff, M_w_ff
@@ -74,6 +75,7 @@ ENTITY_PATHS = {
     "rope": "rope",
     "load_path": "load/path",
     "reference_path": "reference/path",
+    "waypoints": "reference/waypoints",
     "q": "plots/q/{name}",
     "u": "plots/u/{name}",
     "u_ff": "plots/u/{name}/feedforward",
@@ -131,7 +133,7 @@ def _urdf_path(results: Results) -> Path:
 def entity_paths(results: Results) -> list[str]:
     """Entity paths ``write_recording`` logs for these results (URDF geometry under ``crane/``)."""
     joints = [j.name for j in UrdfTree.from_file_path(_urdf_path(results)).joints()]
-    fixed = [ENTITY_PATHS[k] for k in ("world", "rope", "load_path", "reference_path")]
+    fixed = [ENTITY_PATHS[k] for k in ("world", "rope", "load_path", "reference_path", "waypoints")]
     return [
         *fixed,
         *(ENTITY_PATHS["joint"].format(joint=j) for j in joints),
@@ -182,6 +184,9 @@ def _log_paths(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) 
         color, radius = _PATH_STYLES[key]
         strip = rr.LineStrips3D([points], radii=radius, colors=[color])
         rec.log(ENTITY_PATHS[key], strip, static=True)
+    waypoints = (results.summary.get("path") or {}).get("waypoints") or reference[[0, -1]]
+    marks = rr.Points3D(np.asarray(waypoints, dtype=float), radii=0.08, colors=[[150, 60, 200]])
+    rec.log(ENTITY_PATHS["waypoints"], marks, static=True)
 
 
 def _log_series(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) -> None:

@@ -47,6 +47,7 @@ from crane_sim.errors import ScenarioError
 from crane_sim.io.size import check_size
 from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
 from crane_sim.model.shipped import shipped_folder
+from crane_sim.plan.limits import Limits
 
 __all__ = [
     "CONTROL_MODES",
@@ -73,7 +74,8 @@ __all__ = [
     "time_grid",
 ]
 
-TRAJECTORY_KINDS = ("cylindrical", "line")
+TRAJECTORY_KINDS = ("cylindrical", "line", "waypoints", "table")
+POINT_KINDS = ("waypoints", "table")
 SOLVER_METHODS = ("flat", "bdf1", "bdf2", "bdf3", "bdf4", "bdf5")
 CONTROL_MODES = ("open_loop", "hybrid")
 
@@ -88,11 +90,18 @@ class TrajectorySpec:
     """The prescribed load path γ_d(t), rest to rest (paper section 6.1); defaults = maneuver 1.
 
     Attributes:
-        kind: "cylindrical" (profile (6.2) on r, ϕ, z; maneuver 1) or "line" (eq. 6.1; maneuver 2).
-        start: γ0, load start position [x, y, z] in m.
-        target: γf, load target position [x, y, z] in m.
-        duration: τ = t_f − t_0 [s].
+        kind: "cylindrical" (profile (6.2) on r, ϕ, z; maneuver 1), "line" (eq. 6.1; maneuver 2),
+            "waypoints" (through ``points``: profile (6.2) along a C⁴ spline, or each point at its
+            time in ``times``) or "table" (``times`` and ``points``, or a CSV ``file`` with columns
+            t, x, y, z, fitted by a C⁴ spline with nodes at most ``node_spacing`` apart).
+        start: γ0, load start position [x, y, z] in m (the first point for waypoints and tables).
+        target: γf, load target position [x, y, z] in m (the last point for waypoints and tables).
+        duration: τ = t_f − t_0 [s] (the last time when ``times`` are given).
         accel_time: τ0, acceleration (= deceleration) time of profile (6.2) [s].
+        points: the waypoints or the table's positions [m].
+        times: the time of each point [s], from 0, increasing.
+        file: the CSV file the table was read from (absolute), or None.
+        node_spacing: longest time between the fitted spline's nodes of a table [s].
     """
 
     kind: str = "cylindrical"
@@ -100,9 +109,42 @@ class TrajectorySpec:
     target: Vector3 = (-2.0, 2.0, -2.0)
     duration: float = 20.0
     accel_time: float = 5.0
+    points: tuple[Vector3, ...] | None = None
+    times: tuple[float, ...] | None = None
+    file: Path | None = None
+    node_spacing: float = 1.0
 
     def __post_init__(self) -> None:
         choice(self.kind, "trajectory.kind", TRAJECTORY_KINDS)
+        if self.kind in POINT_KINDS:
+            if self.points is None:
+                raise ScenarioError(f'trajectory.kind = "{self.kind}" needs trajectory.points')
+            if isinstance(self.points, str | bytes) or not isinstance(
+                self.points, list | tuple | np.ndarray
+            ):
+                raise ScenarioError(
+                    f"trajectory.points must be a list of [x, y, z] points, got {show(self.points)}"
+                )
+            points = tuple(vector3(p, f"trajectory.points[{i}]") for i, p in enumerate(self.points))
+            if len(points) < 2:
+                raise ScenarioError(
+                    f"trajectory.points must hold at least 2 points, got {len(points)}"
+                )
+            object.__setattr__(self, "points", points)
+            object.__setattr__(self, "start", points[0])
+            object.__setattr__(self, "target", points[-1])
+            if self.kind == "table" and self.times is None:
+                raise ScenarioError('trajectory.kind = "table" needs trajectory.times')
+        if self.times is not None:
+            if isinstance(self.times, str | bytes) or not isinstance(
+                self.times, list | tuple | np.ndarray
+            ):
+                raise ScenarioError(f"trajectory.times must be a list of s, got {show(self.times)}")
+            times = tuple(number(v, f"trajectory.times[{i}]") for i, v in enumerate(self.times))
+            object.__setattr__(self, "times", times)
+            if times:
+                object.__setattr__(self, "duration", times[-1])
+                object.__setattr__(self, "accel_time", min(self.accel_time, times[-1] / 2))
         object.__setattr__(self, "start", vector3(self.start, "trajectory.start"))
         object.__setattr__(self, "target", vector3(self.target, "trajectory.target"))
         duration = number(self.duration, "trajectory.duration")
@@ -115,19 +157,58 @@ class TrajectorySpec:
                 "must fit in the maneuver)"
             )
         object.__setattr__(self, "accel_time", accel)
+        node_spacing = number(self.node_spacing, "trajectory.node_spacing", gt=0.0)
+        object.__setattr__(self, "node_spacing", node_spacing)
+        if self.file is not None:
+            object.__setattr__(self, "file", Path(self.file))
         self._validate_path()
+
+    @property
+    def has_profile(self) -> bool:
+        """True when the path is travelled by profile (6.2) (line, cylindrical, untimed waypoints)."""
+        return self.kind in ("line", "cylindrical") or (
+            self.kind == "waypoints" and self.times is None
+        )
+
+    def path(self):
+        """The load path (plan/paths.py, plan/splines.py) this table describes."""
+        from crane_sim.plan.paths import make_path
+
+        return make_path(
+            self.kind, self.start, self.target, self.duration, self.accel_time,
+            points=self.points, times=self.times, node_spacing=self.node_spacing,
+        )  # fmt: skip
 
     def _validate_path(self) -> None:
         """Let the trajectory module check the path itself (reach, distance from the tower ...)."""
-        from crane_sim.plan.paths import TrajectoryError, make_path
+        from crane_sim.plan.paths import TrajectoryError
 
         try:
-            make_path(self.kind, self.start, self.target, self.duration, self.accel_time)
+            self.path()
         except TrajectoryError as exc:
             message = one_line(str(exc))
             if not message.startswith("trajectory"):
                 message = f"trajectory: {message}"
             raise ScenarioError(message) from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys that describe this kind of path (they parse back to the same spec)."""
+        if self.kind in ("line", "cylindrical"):
+            keys = ("kind", "start", "target", "duration", "accel_time")
+        elif self.kind == "waypoints":
+            keys = (
+                ("kind", "points", "times")
+                if self.times
+                else ("kind", "points", "duration", "accel_time")
+            )
+        elif self.file is not None:
+            keys = ("kind", "file", "node_spacing")
+        else:
+            keys = ("kind", "times", "points", "node_spacing")
+        out = {key: getattr(self, key) for key in keys}
+        if "file" in out:
+            out["file"] = str(out["file"])
+        return _plain(out)
 
 
 @dataclass(frozen=True)
@@ -286,6 +367,7 @@ class Scenario:
         solver: how the inverse dynamics is solved.
         control: closed-loop settings, or None (no [control] table: open loop).
         plant: the perturbed "real crane", or None (no [plant] table: plant = model).
+        limits: the [limits] table (None: the URDF's effort and velocity limits only).
         source: the scenario file, or None when built in Python.
     """
 
@@ -296,6 +378,7 @@ class Scenario:
     solver: SolverSpec = field(default_factory=SolverSpec)
     control: ControlSpec | None = None
     plant: PlantSpec | None = None
+    limits: Limits | None = None
     source: Path | None = None
 
     def __post_init__(self) -> None:
@@ -363,7 +446,7 @@ class Scenario:
             "description": self.description,
             "source": None if self.source is None else str(self.source),
             "crane": crane,
-            "trajectory": _plain(asdict(self.trajectory)),
+            "trajectory": self.trajectory.to_dict(),
             "solver": _plain(asdict(self.solver)),
             "control": None if self.control is None else _plain(asdict(self.control)),
             "plant": None,
@@ -379,6 +462,7 @@ class Scenario:
             wind = self.plant.wind
             plant["wind"] = None if wind is None else {"kind": wind.kind, **_plain(asdict(wind))}
             out["plant"] = plant
+        out["limits"] = None if self.limits is None else self.limits.to_dict()
         return out
 
 
@@ -499,9 +583,19 @@ def override_scenario(
 # parsing
 # --------------------------------------------------------------------------------------------------
 
-TOP_LEVEL_KEYS = ("name", "description", "crane", "trajectory", "solver", "control", "plant")
+TOP_LEVEL_KEYS = (
+    "name", "description", "crane", "trajectory", "solver", "control", "plant", "limits"
+)  # fmt: skip
 CRANE_KEYS = tuple(f.name for f in fields(CraneParameters))
 TRAJECTORY_KEYS = tuple(f.name for f in fields(TrajectorySpec))
+LIMITS_KEYS = tuple(f.name for f in fields(Limits))
+TRAJECTORY_KIND_KEYS = {
+    "line": ("kind", "start", "target", "duration", "accel_time"),
+    "cylindrical": ("kind", "start", "target", "duration", "accel_time"),
+    "waypoints": ("kind", "points", "times", "duration", "accel_time"),
+    "table": ("kind", "times", "points", "file", "node_spacing"),
+}
+"""The keys each trajectory kind takes."""
 SOLVER_KEYS = tuple(f.name for f in fields(SolverSpec))
 CONTROL_KEYS = tuple(f.name for f in fields(ControlSpec))
 PLANT_KEYS = tuple(f.name for f in fields(PlantSpec))
@@ -546,10 +640,85 @@ def _parse_crane(table: dict[str, Any] | None, base_dir: Path) -> CraneParameter
     return replace(crane, **as_float) if as_float else crane
 
 
-def _parse_trajectory(table: dict[str, Any] | None) -> TrajectorySpec:
+def _read_table_file(raw: Any, base_dir: Path) -> tuple[Path, list[float], list[list[float]]]:
+    """A CSV table of load positions: header t, x, y, z (any order, more columns ignored)."""
+    if not isinstance(raw, str | Path) or not str(raw).strip():
+        raise ScenarioError(f"trajectory.file must be a path string, got {show(raw)}")
+    path = Path(raw).expanduser()
+    path = (path if path.is_absolute() else base_dir / path).resolve()
+    if not path.is_file():
+        raise ScenarioError(
+            f"trajectory.file = {show(str(raw))}: file not found (looked for {path}; relative "
+            f"paths are resolved against the scenario's folder {base_dir})"
+        )
+    try:
+        with path.open(encoding="utf-8") as handle:
+            header = [h.strip() for h in handle.readline().split(",")]
+            missing = [c for c in ("t", "x", "y", "z") if c not in header]
+            if missing:
+                raise ScenarioError(
+                    f"trajectory.file = {path}: the header must name the columns t, x, y, z; "
+                    f"missing {', '.join(missing)} (header: {', '.join(header)})"
+                )
+            rows = np.loadtxt(handle, delimiter=",", ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ScenarioError(
+            f"trajectory.file = {path}: cannot read it: {one_line(str(exc))}"
+        ) from exc
+    if rows.shape[0] < 2 or rows.shape[1] != len(header):
+        raise ScenarioError(
+            f"trajectory.file = {path}: needs at least 2 rows of {len(header)} numbers, got "
+            f"{rows.shape[0]} rows of {rows.shape[1] if rows.size else 0}"
+        )
+    cols = {name: rows[:, i] for i, name in enumerate(header)}
+    points = np.column_stack([cols["x"], cols["y"], cols["z"]])
+    return path, cols["t"].tolist(), points.tolist()
+
+
+def _parse_trajectory(table: dict[str, Any] | None, base_dir: Path) -> TrajectorySpec:
     table = _without_none(table or {})
     check_keys(table, "trajectory", TRAJECTORY_KEYS)
+    kind = choice(table.get("kind", "cylindrical"), "trajectory.kind", TRAJECTORY_KINDS)
+    allowed = TRAJECTORY_KIND_KEYS[kind]
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(
+                f"trajectory.{key} is not used with trajectory.kind = {kind!r}; its keys: "
+                f"{', '.join(allowed)}"
+            )
+    if "times" in table and kind == "waypoints":
+        for key in ("duration", "accel_time"):
+            if key in table:
+                raise ScenarioError(
+                    f"trajectory.{key} is not used with trajectory.times (the last time is the "
+                    "duration): give one or the other"
+                )
+    if kind == "table":
+        if "file" in table:
+            if "times" in table or "points" in table:
+                raise ScenarioError(
+                    "trajectory.file and trajectory.times/points both give the table: give one"
+                )
+            table["file"], table["times"], table["points"] = _read_table_file(
+                table["file"], base_dir
+            )
+        elif "times" not in table or "points" not in table:
+            raise ScenarioError(
+                'trajectory.kind = "table" needs trajectory.times and trajectory.points, or '
+                "trajectory.file (a CSV file with columns t, x, y, z)"
+            )
     return TrajectorySpec(**table)
+
+
+def _parse_limits(table: dict[str, Any] | None) -> Limits | None:
+    if table is None:
+        return None
+    table = _without_none(table)
+    check_keys(table, "limits", LIMITS_KEYS)
+    for key in ("inputs", "speeds"):
+        if key in table:
+            table[key] = sub_table(table, key, f"limits.{key}")
+    return Limits(**table)
 
 
 def _parse_solver(table: dict[str, Any] | None) -> SolverSpec:
@@ -632,10 +801,11 @@ def parse_scenario(
         name=scenario_name,
         description=description,
         crane=_parse_crane(sub_table(data, "crane", "crane"), base_dir),
-        trajectory=_parse_trajectory(sub_table(data, "trajectory", "trajectory")),
+        trajectory=_parse_trajectory(sub_table(data, "trajectory", "trajectory"), base_dir),
         solver=_parse_solver(sub_table(data, "solver", "solver")),
         control=_parse_control(sub_table(data, "control", "control")),
         plant=_parse_plant(sub_table(data, "plant", "plant")),
+        limits=_parse_limits(sub_table(data, "limits", "limits")),
         source=source,
     )
 

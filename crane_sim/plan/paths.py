@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from numbers import Real
 from typing import ClassVar
@@ -37,7 +37,7 @@ __all__ = [
     "make_path",
 ]
 
-PATH_KINDS: tuple[str, ...] = ("line", "cylindrical")
+PATH_KINDS: tuple[str, ...] = ("line", "cylindrical", "waypoints", "table")
 """Allowed values of ``trajectory.kind``."""
 
 #: Order of the highest time derivative returned (gamma_d, ..., d^4 gamma_d / dt^4).
@@ -235,6 +235,21 @@ class _RestToRestPath:
         """Raise TrajectoryError if the path would come too close to the tower axis."""
         raise NotImplementedError
 
+    @property
+    def duration(self) -> float:
+        """tau = t_f - t_0 [s]."""
+        return self.profile.duration
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """The points the path is defined by, (2, 3) [m]: start and target."""
+        return np.array([self.start, self.target])
+
+    def with_duration(self, duration: float) -> _RestToRestPath:
+        """The same path in ``duration`` seconds, keeping the profile's tau_0/tau ratio."""
+        ratio = self.profile.accel_time / self.profile.duration
+        return replace(self, profile=RestToRestProfile(duration, ratio * duration))
+
 
 @dataclass(frozen=True)
 class LinePath(_RestToRestPath):
@@ -263,11 +278,6 @@ class LinePath(_RestToRestPath):
     def _delta(self) -> np.ndarray:
         """gamma_f - gamma_0 [m]."""
         return np.array(self.target) - self._start
-
-    @property
-    def duration(self) -> float:
-        """tau = t_f - t_0 [s]."""
-        return self.profile.duration
 
     def reference(self, t: np.ndarray | float) -> np.ndarray:
         """gamma_d(t) and its 1st..4th time derivatives, eq. (6.1).
@@ -379,11 +389,6 @@ class CylindricalPath(_RestToRestPath):
         return np.array([math.hypot(xf, yf) - r0, _wrap_angle(math.atan2(yf, xf) - phi0), zf - z0])
 
     @property
-    def duration(self) -> float:
-        """tau = t_f - t_0 [s]."""
-        return self.profile.duration
-
-    @property
     def swing_angle(self) -> float:
         """phi_f - phi_0 [rad], in (-pi, pi); > 0 turns towards +phi (counter-clockwise)."""
         return float(self._dcyl[1])
@@ -451,16 +456,28 @@ def make_path(
     duration: float,
     accel_time: float,
     min_radius: float = 0.5,
-) -> LinePath | CylindricalPath:
+    *,
+    points: Sequence[Sequence[float]] | None = None,
+    times: Sequence[float] | None = None,
+    node_spacing: float = 1.0,
+):
     """Build the reference load trajectory of a ``[trajectory]`` scenario table.
 
     Args:
-        kind: "line" (eq. 6.1, maneuver 2) or "cylindrical" (section 6.1, maneuver 1).
+        kind: "line" (eq. 6.1, maneuver 2), "cylindrical" (section 6.1, maneuver 1),
+            "waypoints" (through ``points``; profile (6.2) along a C⁴ spline, or each point at its
+            time in ``times``) or "table" (``times`` and ``points`` fitted by a C⁴ spline).
         start: gamma_0 = [x_0, y_0, z_0] [m], below the girder plane (z_0 < 0).
         target: gamma_f = [x_f, y_f, z_f] [m], z_f < 0.
-        duration: tau = t_f - t_0 [s].
+        duration: tau = t_f - t_0 [s] (the last time for timed waypoints and tables).
         accel_time: tau_0 [s], 0 < 2 tau_0 <= tau.
-        min_radius: least allowed distance of the path from the tower axis [m].
+        min_radius: least allowed distance of the path from the tower axis [m] (line, cylindrical).
+        points: the waypoints or table positions [m] (waypoints, table).
+        times: the time of each point [s] (table; optional for waypoints).
+        node_spacing: longest time between the nodes of a table's fitted spline [s].
+
+    Returns:
+        A path with ``reference(t)`` (5, 3, N), ``duration``, ``waypoints`` and ``with_duration``.
 
     Raises:
         TrajectoryError: a setting is not allowed (the message names the ``trajectory.*`` key).
@@ -468,6 +485,18 @@ def make_path(
     if kind not in PATH_KINDS:
         allowed = ", ".join(f'"{k}"' for k in PATH_KINDS)
         raise TrajectoryError(f"trajectory.kind must be one of {allowed}, got {_fmt(kind)}")
+    from crane_sim.plan import splines  # the spline paths build on this module's profile
+
+    if kind == "table":
+        if points is None or times is None:
+            raise TrajectoryError('trajectory.kind = "table" needs trajectory.times and .points')
+        return splines.fit_table(times, points, node_spacing)
+    if kind == "waypoints":
+        if points is None:
+            raise TrajectoryError('trajectory.kind = "waypoints" needs trajectory.points')
+        if times is not None:
+            return splines.TimedSpline(points=points, times=times)
+        return splines.WaypointPath(points=points, profile=RestToRestProfile(duration, accel_time))
     profile = RestToRestProfile(duration=duration, accel_time=accel_time)
     cls = LinePath if kind == "line" else CylindricalPath
     return cls(start=start, target=target, profile=profile, min_radius=min_radius)  # type: ignore[arg-type]

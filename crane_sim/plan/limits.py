@@ -1,0 +1,264 @@
+"""Operating limits of a crane and how much of each a motion uses (the ``[limits]`` table).
+
+    |u_i| ≤ U_i        by input name (``[limits.inputs]``; default: the URDF joint's effort limit
+                       divided by the input's gain in Bᵀ, eq. 2.9, e.g. M_w ≤ effort_l · r_w)
+    |q̇_j| ≤ V_j        by coordinate name (``[limits.speeds]``; default: the URDF velocity limit)
+    swing ≤ max_swing  the rope's angle from the vertical [rad]
+    T ≥ min_tension    the rope tension [N]
+
+A limit's *use* is peak / bound (bound / least tension for ``min_tension``): ≤ 1 keeps it, and its
+margin is 1 − use. :func:`check_limits` returns a plain dict for summary.json and plan.json.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from crane_sim.checks import number, show, suggest
+from crane_sim.errors import ScenarioError
+from crane_sim.model.system import ServoSystem, SystemEvaluator
+
+__all__ = ["Limit", "LimitReport", "Limits", "check_limits", "resolve_limits", "rope_swing"]
+
+
+def _bounds(table: Any, key: str) -> dict[str, float]:
+    if table is None:
+        return {}
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"{key} must be a table of name = bound, got {show(table)}")
+    return {str(name): number(value, f"{key}.{name}", gt=0.0) for name, value in table.items()}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The ``[limits]`` table: bounds the scenario sets (None / absent: the URDF's, or unchecked).
+
+    Attributes:
+        max_swing: largest rope angle from the vertical [rad], 0 < max_swing < π/2.
+        min_tension: least rope tension [N], > 0.
+        inputs: |u| bound by input name [N·m or N].
+        speeds: |q̇| bound by coordinate name [rad/s or m/s].
+    """
+
+    max_swing: float | None = None
+    min_tension: float | None = None
+    inputs: Mapping[str, float] = field(default_factory=dict)
+    speeds: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.max_swing is not None:
+            swing = number(self.max_swing, "limits.max_swing", gt=0.0)
+            if swing >= math.pi / 2:
+                raise ScenarioError(
+                    f"limits.max_swing must be < pi/2 rad (the rope below the trolley), got "
+                    f"{show(self.max_swing)}"
+                )
+            object.__setattr__(self, "max_swing", swing)
+        if self.min_tension is not None:
+            object.__setattr__(
+                self, "min_tension", number(self.min_tension, "limits.min_tension", gt=0.0)
+            )
+        object.__setattr__(self, "inputs", _bounds(self.inputs, "limits.inputs"))
+        object.__setattr__(self, "speeds", _bounds(self.speeds, "limits.speeds"))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table as a TOML/JSON-ready dict (absent bounds left out)."""
+        out: dict[str, Any] = {}
+        if self.max_swing is not None:
+            out["max_swing"] = self.max_swing
+        if self.min_tension is not None:
+            out["min_tension"] = self.min_tension
+        if self.inputs:
+            out["inputs"] = dict(self.inputs)
+        if self.speeds:
+            out["speeds"] = dict(self.speeds)
+        return out
+
+
+@dataclass(frozen=True)
+class Limit:
+    """One resolved bound.
+
+    Attributes:
+        key: "inputs.<name>", "speeds.<name>", "max_swing" or "min_tension".
+        bound: the value of the limit (SI).
+        unit: its unit, for reports.
+        source: "scenario" or "urdf" (a default from the URDF's effort or velocity limit).
+        index: the row of u (inputs) or of q̇ in Pinocchio order (speeds); None otherwise.
+    """
+
+    key: str
+    bound: float
+    unit: str
+    source: str
+    index: int | None = None
+
+    @property
+    def is_lower(self) -> bool:
+        """True for a lower bound (min_tension), False for an upper one."""
+        return self.key == "min_tension"
+
+
+def _check_names(given: Mapping[str, float], known: tuple[str, ...], key: str, what: str) -> None:
+    for name in given:
+        if name not in known:
+            raise ScenarioError(
+                f"{key}.{name}: the crane has no {what} named {name!r}; its {what}s: "
+                f"{', '.join(known)}{suggest(name, known)}"
+            )
+
+
+def resolve_limits(limits: Limits | None, system: ServoSystem) -> tuple[Limit, ...]:
+    """Every bound that applies to ``system``: the scenario's, else the URDF's effort/velocity.
+
+    An input's URDF default is min over the joints it drives of effort_j / |B_ij| (a joint with
+    effort 0 or infinite bounds nothing). Raises ScenarioError for a name the crane does not have.
+    """
+    limits = limits or Limits()
+    model = system.model
+    inputs, coords = system.input_names, system.coordinate_names
+    _check_names(limits.inputs, inputs, "limits.inputs", "input")
+    _check_names(limits.speeds, coords, "limits.speeds", "coordinate")
+    out: list[Limit] = []
+    for i, name in enumerate(inputs):
+        unit = _input_unit(system, i)
+        if name in limits.inputs:
+            out.append(Limit(f"inputs.{name}", limits.inputs[name], unit, "scenario", i))
+            continue
+        gains = np.abs(system.actuation[i])
+        efforts = np.asarray(model.effortLimit, dtype=float)
+        usable = (gains > 0) & (efforts > 0) & np.isfinite(efforts)
+        if usable.any():
+            bound = float(np.min(efforts[usable] / gains[usable]))
+            out.append(Limit(f"inputs.{name}", bound, unit, "urdf", i))
+    for j, name in enumerate(coords):
+        revolute = model.joints[j + 1].shortname().startswith("JointModelR")
+        unit = "rad/s" if revolute else "m/s"
+        if name in limits.speeds:
+            out.append(Limit(f"speeds.{name}", limits.speeds[name], unit, "scenario", j))
+            continue
+        bound = float(model.velocityLimit[j])
+        if bound > 0 and math.isfinite(bound):
+            out.append(Limit(f"speeds.{name}", bound, unit, "urdf", j))
+    if limits.max_swing is not None:
+        out.append(Limit("max_swing", limits.max_swing, "rad", "scenario"))
+    if limits.min_tension is not None:
+        out.append(Limit("min_tension", limits.min_tension, "N", "scenario"))
+    return tuple(out)
+
+
+def _input_unit(system: ServoSystem, i: int) -> str:
+    """N·m for an input that turns a revolute joint or scales a prismatic one (a winch), else N."""
+    model = system.model
+    row = system.actuation[i]
+    j = int(np.argmax(np.abs(row)))
+    revolute = model.joints[j + 1].shortname().startswith("JointModelR")
+    return "N·m" if revolute or not math.isclose(abs(row[j]), 1.0) else "N"
+
+
+@dataclass(frozen=True)
+class LimitReport:
+    """How much of every limit a motion uses.
+
+    Attributes:
+        checks: key -> {"limit", "unit", "source", "peak", "use", "first_exceeded_s"} (plain dict).
+        first_violation: the earliest exceedance {"limit", "time_s", "value", "bound", "unit"},
+            or None when every limit holds.
+    """
+
+    checks: dict[str, dict[str, Any]]
+    first_violation: dict[str, Any] | None
+
+    @property
+    def ok(self) -> bool:
+        return self.first_violation is None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"checks": self.checks, "first_violation": self.first_violation}
+
+    def message(self) -> str:
+        """One line naming the first violation ("" when none)."""
+        v = self.first_violation
+        if v is None:
+            return ""
+        relation = "below" if v["limit"] == "min_tension" else "above"
+        return (
+            f"limit exceeded at t = {v['time_s']:.4g} s: {v['limit']} = {v['value']:.4g} "
+            f"{v['unit']} is {relation} its bound {v['bound']:.4g} {v['unit']}"
+        )
+
+
+def check_limits(
+    limits: tuple[Limit, ...],
+    t: np.ndarray,
+    u: np.ndarray,
+    dq: np.ndarray,
+    swing: np.ndarray,
+    tension: np.ndarray,
+) -> LimitReport:
+    """Peak use and first exceedance of every limit along a motion.
+
+    Args:
+        limits: from :func:`resolve_limits`.
+        t: times [s] (N,); u: inputs (n_u, N); dq: q̇ in Pinocchio order (nv, N);
+        swing: rope angle from the vertical [rad] (N,); tension: rope tension [N] (N,).
+        Non-finite samples (the stopped sample of a closed loop has no input) are skipped.
+    """
+    checks: dict[str, dict[str, Any]] = {}
+    first: dict[str, Any] | None = None
+    for limit in limits:
+        if limit.key.startswith("inputs."):
+            values = np.abs(u[limit.index])
+        elif limit.key.startswith("speeds."):
+            values = np.abs(dq[limit.index])
+        elif limit.key == "max_swing":
+            values = np.asarray(swing)
+        else:
+            values = np.asarray(tension)
+        finite = np.isfinite(values)
+        if not finite.any():
+            continue
+        if limit.is_lower:
+            peak = float(values[finite].min())
+            use = limit.bound / peak if peak > 0 else None
+            exceeded = np.flatnonzero(finite & (values < limit.bound))
+        else:
+            peak = float(values[finite].max())
+            use = peak / limit.bound
+            exceeded = np.flatnonzero(finite & (values > limit.bound))
+        when = float(t[exceeded[0]]) if exceeded.size else None
+        checks[limit.key] = {
+            "limit": limit.bound,
+            "unit": limit.unit,
+            "source": limit.source,
+            "peak": peak,
+            "use": use,
+            "first_exceeded_s": when,
+        }
+        if when is not None and (first is None or when < first["time_s"]):
+            first = {
+                "limit": limit.key,
+                "time_s": when,
+                "value": float(values[exceeded[0]]),
+                "bound": limit.bound,
+                "unit": limit.unit,
+            }
+    return LimitReport(checks=checks, first_violation=first)
+
+
+def rope_swing(system: ServoSystem, q: np.ndarray) -> np.ndarray:
+    """The rope's angle from the vertical [rad] at each column of ``q`` (Pinocchio order), (N,).
+
+    The rope direction is the axis of the hoist that carries the load, e = ∂Φ/∂q_hoist (the
+    load Jacobian's hoist column, a unit vector for a prismatic hoist); the angle is acos(−e_z).
+    """
+    model = system.model
+    hoist = model.joints[model.frames[system.output_frame_id].parentJoint].idx_v
+    evaluator = SystemEvaluator(system)
+    down = np.array([-evaluator.output_jacobian(q[:, j])[2, hoist] for j in range(q.shape[1])])
+    return np.arccos(np.clip(down, -1.0, 1.0))
