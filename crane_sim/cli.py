@@ -104,6 +104,20 @@ duration into whole steps, and that the crane can follow the path (the closed fo
 tension, the reach of trolley and rope and the joint limits). Prints 'OK: <name> — <description>'
 and the trajectory and solver settings."""
 
+PLAN_DESCRIPTION = """\
+Find the fastest maneuver that keeps every limit of the scenario's [limits] table (and the URDF's
+effort and velocity limits) and write to DIR:
+  planned.toml    a complete, runnable scenario: the scenario with the planned load path
+  plan.json       duration [s], the active limits, every limit's margin (1 - use), solver
+                  statistics, and a check run of planned.toml with the scenario's solver
+  figures/limits.png  inputs, swing, tension and speeds against their limits (1 ms grid)
+--method profile keeps the path's shape and its tau0/tau ratio and bisects the duration on the
+closed form to 1 ms. --method optimal minimises the duration over the load path itself (a C4
+rest-to-rest spline through the waypoints, if any), the limits imposed through the flatness map
+of the casadi twin, solved by IPOPT; it is never slower than profile. A request no duration can
+meet (a bound below what holding the load at rest needs, a target out of reach) exits 1 naming
+the limit."""
+
 SWEEP_DESCRIPTION = """\
 Run a base scenario once per combination of a grid of scenario keys and write to DIR:
   sweep.csv       one row per case: the grid values, status ("ok" or "failed at t = ... s: ..."),
@@ -275,6 +289,41 @@ def build_parser() -> argparse.ArgumentParser:
         help="no progress bar and no table: print only the output folder",
     )
     sweep.set_defaults(handler=_cmd_sweep)
+
+    plan = commands.add_parser(
+        "plan",
+        help="the fastest maneuver that keeps the limits: a runnable planned scenario",
+        description=PLAN_DESCRIPTION,
+        epilog=(
+            "examples:\n"
+            "  crane-sim plan my.toml --method profile --out runs/my_plan\n"
+            "  crane-sim plan my.toml --method optimal --out runs/my_optimal\n"
+            "  crane-sim run runs/my_optimal/planned.toml --method bdf4"
+        ),
+        formatter_class=formatter,
+    )
+    plan.add_argument("scenario", metavar="SCENARIO", help=scenario_help)
+    plan.add_argument(
+        "--method",
+        choices=("profile", "optimal"),
+        default="profile",
+        help="profile: the scenario's own path as fast as the limits allow (bisection on the "
+        "closed form, 1 ms); optimal: minimum time over the load path itself (IPOPT)",
+    )
+    plan.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        help="output folder (default: runs/<scenario name>_<method>); an existing plan folder "
+        "there is replaced, any other existing content is refused",
+    )
+    plan.add_argument(
+        "--no-figures", action="store_true", help="do not write DIR/figures/limits.png"
+    )
+    plan.add_argument(
+        "--quiet", "-q", action="store_true", help="no report: print only the output folder"
+    )
+    plan.set_defaults(handler=_cmd_plan)
     return parser
 
 
@@ -437,6 +486,43 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         raise LimitViolationError(
             f"{message}; the results are in {folder} (pass --allow-violations to accept them)"
         )
+    return EXIT_OK
+
+
+def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
+    from crane_sim.io.planned import check_plan_folder
+    from crane_sim.runner import plan_scenario
+
+    scenario = _load(args)
+    folder = args.out
+    if folder is None:
+        folder = Path("runs") / _folder_name(f"{scenario.name}_{args.method}")
+    check_plan_folder(folder)  # before planning: fail fast, write nothing
+    outcome = plan_scenario(scenario, args.method, folder, figures=not args.no_figures)
+    if args.quiet:
+        print(folder, file=out)
+        return EXIT_OK
+    result, verification = outcome.result, outcome.verification
+    print(f"{scenario.name}: planned by --method {args.method} in {folder}", file=out)
+    print(
+        f"  duration {result.duration:.4f} s (the scenario's: "
+        f"{scenario.trajectory.duration:g} s), planned in {result.stats['wall_time_s']:.2f} s",
+        file=out,
+    )
+    active = result.to_dict()["active_limits"]
+    print(f"  active limits: {', '.join(active) or 'none'}", file=out)
+    rows = limit_rows(result.assessment.report.to_dict() if result.assessment.report else None)
+    width = max((len(label) for label, _ in rows), default=0)
+    for label, value in rows:
+        print(f"  {label:<{width}}  {value}", file=out)
+    if verification is not None:
+        print(
+            f"  check run of planned.toml ({verification['method']}): worst limit use "
+            f"{100 * verification['worst_use']:.2f} %, max path error "
+            f"{verification['max_constraint_violation_m']:.2g} m",
+            file=out,
+        )
+    print(f"run it with: crane-sim run {folder / 'planned.toml'}", file=out)
     return EXIT_OK
 
 

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +38,9 @@ from crane_sim.model.crane import CraneModel
 from crane_sim.model.system import SystemEvaluator
 from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, rope_swing
 from crane_sim.plan.splines import TablePath
+
+if TYPE_CHECKING:
+    from crane_sim.plan.result import PlanResult
 
 
 class StoppedRunError(ClosedLoopError):
@@ -373,3 +377,68 @@ def run(scenario: Scenario) -> Results:
     crane = CraneModel.from_parameters(scenario.crane)
     sol = solve_inverse(scenario, crane)
     return _open_loop_results(scenario, sol, crane, time.perf_counter() - start)
+
+
+PLAN_METHODS = ("profile", "optimal")
+"""``crane-sim plan --method``: the planners of crane_sim.plan."""
+
+
+@dataclass(frozen=True)
+class PlanOutcome:
+    """A plan and the check run of its planned scenario.
+
+    Attributes:
+        result: the planner's :class:`PlanResult`; planned: the runnable planned scenario;
+        verification: the planned scenario run with its own solver: method, worst limit use,
+            first violation, max path error (plan.json's "verification").
+    """
+
+    result: PlanResult
+    planned: Scenario
+    verification: dict[str, Any]
+
+
+def plan_scenario(
+    scenario: Scenario, method: str, folder: Path | str | None = None, figures: bool = True
+) -> PlanOutcome:
+    """Plan the fastest maneuver of ``scenario`` by ``method``, check it by a run, write it.
+
+    The check runs the planned scenario with the scenario's solver (without its plant: the
+    feedforward the plan is about). With ``folder`` the plan is written there (planned.toml,
+    plan.json, figures/limits.png), all or nothing.
+
+    Raises:
+        InfeasibleMotionError: no duration keeps the limits (the message names the limit and why).
+    """
+    from crane_sim.io.planned import planned_scenario, write_plan
+    from crane_sim.plan.flat_map import FlatMap
+    from crane_sim.plan.optimal_planner import plan_optimal
+    from crane_sim.plan.profile_planner import plan_profile
+
+    if method not in PLAN_METHODS:
+        raise ScenarioError(f"plan method must be one of {', '.join(PLAN_METHODS)}, got {method!r}")
+    crane = CraneModel.from_parameters(scenario.crane)
+    flat = FlatMap(crane.system)
+    limits = resolve_limits(scenario.limits, crane.system)
+    path = scenario.trajectory.path()
+    result = (
+        plan_optimal(flat, path, limits)
+        if method == "optimal"
+        else plan_profile(flat, path, limits)
+    )
+    planned = planned_scenario(scenario, result)
+    check = run(replace(planned, control=None, plant=None))
+    summary = check.summary
+    report = summary["limits"]
+    uses = [c["use"] for c in report["checks"].values() if c["use"] is not None]
+    verification = {
+        "method": planned.solver.method,
+        "dt": planned.solver.dt,
+        "worst_use": max(uses, default=0.0),
+        "first_violation": report["first_violation"],
+        "max_constraint_violation_m": summary["errors"]["max_constraint_violation_m"],
+        "uses": {key: c["use"] for key, c in report["checks"].items()},
+    }
+    if folder is not None:
+        write_plan(folder, planned, result, verification, figures=figures)
+    return PlanOutcome(result=result, planned=planned, verification=verification)

@@ -23,7 +23,15 @@ from crane_sim.checks import number, show, suggest
 from crane_sim.errors import ScenarioError
 from crane_sim.model.system import ServoSystem, SystemEvaluator
 
-__all__ = ["Limit", "LimitReport", "Limits", "check_limits", "resolve_limits", "rope_swing"]
+__all__ = [
+    "Limit",
+    "LimitReport",
+    "Limits",
+    "check_limits",
+    "limit_values",
+    "resolve_limits",
+    "rope_swing",
+]
 
 
 def _bounds(table: Any, key: str) -> dict[str, float]:
@@ -193,6 +201,17 @@ class LimitReport:
         )
 
 
+def limit_values(
+    limit: Limit, u: np.ndarray, dq: np.ndarray, swing: np.ndarray, tension: np.ndarray
+) -> np.ndarray:
+    """The signed quantity ``limit`` bounds along a motion (an input, a speed, swing, tension)."""
+    if limit.key.startswith("inputs."):
+        return np.asarray(u[limit.index])
+    if limit.key.startswith("speeds."):
+        return np.asarray(dq[limit.index])
+    return np.asarray(swing if limit.key == "max_swing" else tension)
+
+
 def check_limits(
     limits: tuple[Limit, ...],
     t: np.ndarray,
@@ -212,14 +231,9 @@ def check_limits(
     checks: dict[str, dict[str, Any]] = {}
     first: dict[str, Any] | None = None
     for limit in limits:
-        if limit.key.startswith("inputs."):
-            values = np.abs(u[limit.index])
-        elif limit.key.startswith("speeds."):
-            values = np.abs(dq[limit.index])
-        elif limit.key == "max_swing":
-            values = np.asarray(swing)
-        else:
-            values = np.asarray(tension)
+        values = limit_values(limit, u, dq, swing, tension)
+        if limit.key.startswith(("inputs.", "speeds.")):
+            values = np.abs(values)
         finite = np.isfinite(values)
         if not finite.any():
             continue

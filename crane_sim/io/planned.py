@@ -1,0 +1,106 @@
+"""A plan as files: ``planned.toml`` (a complete, runnable scenario), ``plan.json``, figures.
+
+:func:`planned_scenario` turns a :class:`~crane_sim.plan.result.PlanResult` into a scenario: the
+same crane, control, plant and limits, the planned path as its [trajectory] (the line and the
+cylindrical and waypoint paths keep their kind with the new duration; a timed or fitted path and
+the optimal plan become ``kind = "waypoints"`` with the times of its nodes, which is the same
+spline exactly) and a time step that divides the new duration (the scenario's step count kept).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from crane_sim.io.results import check_replaceable, staged_folder
+from crane_sim.io.scenario import Scenario, TrajectorySpec
+from crane_sim.io.toml_write import dumps
+from crane_sim.plan.result import PlanResult
+from crane_sim.plan.splines import TimedSpline, WaypointPath
+
+__all__ = ["PLAN_FILES", "check_plan_folder", "planned_scenario", "write_plan"]
+
+PLAN_FILES = frozenset({"planned.toml", "plan.json", "figures"})
+"""What a plan folder holds; only such a folder (or an empty one) may be replaced by a new plan."""
+
+
+def _trajectory(path: Any) -> TrajectorySpec:
+    """The [trajectory] table of a planned path."""
+    if isinstance(path, TimedSpline):
+        return TrajectorySpec(kind="waypoints", points=path.points, times=path.times)
+    if isinstance(path, WaypointPath):
+        profile = path.profile
+        return TrajectorySpec(
+            kind="waypoints", points=path.points, duration=profile.duration,
+            accel_time=profile.accel_time,
+        )  # fmt: skip
+    return TrajectorySpec(
+        kind=path.kind, start=path.start, target=path.target, duration=path.profile.duration,
+        accel_time=path.profile.accel_time,
+    )  # fmt: skip
+
+
+def planned_scenario(scenario: Scenario, result: PlanResult) -> Scenario:
+    """The scenario with the planned path and Δt = τ / (its former number of steps)."""
+    trajectory = _trajectory(result.path)
+    steps = max(10, round(trajectory.duration / scenario.solver.dt))
+    solver = replace(scenario.solver, dt=trajectory.duration / steps)
+    description = (
+        f"{scenario.name} planned by crane-sim plan --method {result.method}: "
+        f"{result.duration:.4f} s instead of {scenario.trajectory.duration:g} s"
+    )
+    return replace(
+        scenario,
+        name=f"{scenario.name}_{result.method}",
+        description=description,
+        trajectory=trajectory,
+        solver=solver,
+        source=None,
+    )
+
+
+def check_plan_folder(folder: str | Path) -> None:
+    """Refuse, before planning, to let a plan replace anything but an earlier plan folder."""
+    check_replaceable(folder, PLAN_FILES, "plan.json", "plan")
+
+
+def write_plan(
+    folder: str | Path,
+    planned: Scenario,
+    result: PlanResult,
+    verification: dict[str, Any] | None,
+    figures: bool = True,
+) -> Path:
+    """Write planned.toml, plan.json and figures/limits.png into ``folder``, all or nothing."""
+    check_plan_folder(folder)
+    data = planned.to_dict()
+    data.pop("source", None)
+    plan = {
+        **result.to_dict(),
+        "planned_scenario": "planned.toml",
+        "verification": verification,
+    }
+    with staged_folder(folder) as staging:
+        (staging / "planned.toml").write_text(dumps(data), encoding="utf-8")
+        (staging / "plan.json").write_text(json.dumps(plan, indent=2, allow_nan=False) + "\n")
+        if figures:
+            _figures(staging, planned, result)
+    return Path(folder)
+
+
+def _figures(folder: Path, planned: Scenario, result: PlanResult) -> None:
+    from crane_sim.io.plots import FIGURES_DIR, limits_figure
+
+    assessment = result.assessment
+    if assessment.report is None:
+        return
+    out = folder / FIGURES_DIR
+    out.mkdir()
+    title = (
+        f"{planned.name}: {result.duration:.3f} s ({result.method}), limited quantities "
+        "against their bounds (1 ms grid)"
+    )
+    checks = assessment.report.checks
+    limits_figure(assessment.t, assessment.series(), checks, title, out / "limits.png")

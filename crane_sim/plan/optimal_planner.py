@@ -1,0 +1,265 @@
+"""The ``optimal`` planner: minimum time over the flat output, casadi Opti + IPOPT.
+
+The flat output is the load path itself, a rest-to-rest degree-9 time spline (plan/splines.py)
+through K + 1 node values p_i at the fixed fractions x_i of the duration τ:
+
+    γ^(k)(t_j) = τ^−k Σ_i L_i^(k)(x_j) p_i,    t_j = x_j τ,                (linear in the p_i)
+
+so derivatives 1..4 vanish at both ends whatever the p_i. The start and the target (and the
+waypoints of a ``waypoints`` path, at the fractions at which the ``profile`` plan passes them) are
+fixed nodes; the other node values and τ are free. At N samples the crane's q, q̇, q̈ are decision
+variables tied to γ by the flatness map of plan/flat_map.py (G = Ġ = G̈ = 0, the twin's
+kinematics), u(q, q̇, q̈) comes from the twin's M and h, and every limit is a constraint:
+
+    min τ   s.t.  |u_i| ≤ U_i,  |q̇_j| ≤ V_j,  ‖a_xy‖ ≤ tan(max_swing) a_z,  m‖a‖ ≥ T_min,
+                  q within the URDF's joint limits,      a = γ̈ + g ẑ.
+
+The start is the ``profile`` plan (sampled at the nodes). After each solve the plan is checked on
+a 1 ms grid; a limit exceeded between the samples has its bound tightened by the overshoot and the
+problem is solved again. The result is never slower than the ``profile`` plan: if IPOPT cannot
+beat it, the ``profile`` plan is returned and the statistics say so.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from crane_sim.plan.assess import LoadPath, assess
+from crane_sim.plan.flat_map import FlatMap
+from crane_sim.plan.limits import Limit
+from crane_sim.plan.profile_planner import DENSE_STEP, plan_profile
+from crane_sim.plan.result import PLAN_TARGET, PlanResult
+from crane_sim.plan.splines import TimedSpline, WaypointPath, spline_basis
+
+__all__ = ["OptimalOptions", "plan_optimal"]
+
+DENSE_ACCEPT = 1.0 - 1e-5
+"""A solution is accepted when no limit's use exceeds this on the 1 ms grid. The samples aim at
+PLAN_TARGET = 1 − 1e-4, so the bounds tightened by a dense check land in between at once."""
+
+
+@dataclass(frozen=True)
+class OptimalOptions:
+    """Size and tolerances of the optimal-planning problem.
+
+    Attributes:
+        intervals: K, node intervals of the flat output (K + 1 nodes, waypoints added).
+        samples_per_interval: collocation samples of the limits per node interval.
+        refinements: at most this many re-solves with bounds tightened by the dense check.
+        ipopt_tol: IPOPT's convergence tolerance.
+        max_iter: IPOPT's iteration limit per solve.
+    """
+
+    intervals: int = 12
+    samples_per_interval: int = 8
+    refinements: int = 4
+    ipopt_tol: float = 1e-9
+    max_iter: int = 500
+
+
+def _node_fractions(
+    path: LoadPath, profile: PlanResult, intervals: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Node fractions x_i in [0, 1] and the mask of the fixed ones (start, target, waypoints)."""
+    uniform = np.linspace(0.0, 1.0, intervals + 1)
+    if isinstance(path, WaypointPath) and len(path.points) > 2:
+        planned = profile.path
+        assert isinstance(planned, WaypointPath)
+        pinned = planned.passing_times() / planned.duration
+    elif isinstance(path, TimedSpline) and path.kind == "waypoints" and len(path.points) > 2:
+        pinned = np.array(path.times) / path.duration
+    else:
+        pinned = np.array([0.0, 1.0])
+    spacing = 1.0 / intervals
+    free = [x for x in uniform if np.min(np.abs(pinned - x)) > 0.3 * spacing]
+    nodes = np.concatenate([pinned, free])
+    order = np.argsort(nodes)
+    fixed = np.zeros(nodes.size, dtype=bool)
+    fixed[: pinned.size] = True
+    return nodes[order], fixed[order]
+
+
+class _Problem:
+    """The Opti problem for fixed node fractions, samples and bounds."""
+
+    def __init__(
+        self,
+        flat: FlatMap,
+        nodes: np.ndarray,
+        fixed: np.ndarray,
+        fixed_points: np.ndarray,
+        samples: np.ndarray,
+        limits: tuple[Limit, ...],
+        options: OptimalOptions,
+    ) -> None:
+        self.flat, self.nodes, self.fixed, self.samples = flat, nodes, fixed, samples
+        self.fixed_points = fixed_points
+        system = flat.system
+        nv, count = system.nv, samples.size
+        basis = spline_basis(nodes, samples)  # (5, N, nodes)
+        opti = ca.Opti()
+        self.opti = opti
+        self.duration = opti.variable()
+        self.free = opti.variable(3, int((~fixed).sum()))
+        columns, k_free, k_fixed = [], 0, 0
+        for is_fixed in fixed:
+            if is_fixed:
+                columns.append(ca.DM(fixed_points[:, k_fixed]))
+                k_fixed += 1
+            else:
+                columns.append(self.free[:, k_free])
+                k_free += 1
+        points = ca.horzcat(*columns)  # (3, nodes)
+        self.q, self.v, self.a = (opti.variable(nv, count) for _ in range(3))
+        gammas = [points @ ca.DM(basis[k].T) / self.duration**k for k in range(5)]
+        functions = flat.functions
+        residual, rate, accel, _ = functions["kinematics"].map(count)(
+            self.q, self.v, self.a, *gammas
+        )
+        opti.subject_to(ca.vec(residual) == 0)
+        opti.subject_to(ca.vec(rate) == 0)
+        opti.subject_to(ca.vec(accel) == 0)
+        u, _ = functions["inputs"].map(count)(self.q, self.v, self.a)
+        acc = gammas[2] + ca.DM([0.0, 0.0, flat.gravity])
+        self.bounds: dict[str, Any] = {}
+        for limit in limits:
+            bound = opti.parameter()
+            self.bounds[limit.key] = (bound, limit.bound)
+            if limit.key.startswith("inputs."):
+                row = u[limit.index, :] / limit.bound
+                opti.subject_to(opti.bounded(-bound, row, bound))
+            elif limit.key.startswith("speeds."):
+                row = self.v[limit.index, :] / limit.bound
+                opti.subject_to(opti.bounded(-bound, row, bound))
+            elif limit.key == "max_swing":
+                horizontal = acc[0, :] ** 2 + acc[1, :] ** 2
+                slope = ca.tan(bound * limit.bound)
+                opti.subject_to(horizontal <= slope**2 * acc[2, :] ** 2)
+            else:  # min_tension: m‖a‖ ≥ T_min
+                weight = flat.load_mass * flat.gravity
+                norm2 = ca.sum1(acc**2) * (flat.load_mass / weight) ** 2
+                opti.subject_to(norm2 >= (limit.bound / (bound * weight)) ** 2)
+        opti.subject_to(acc[2, :] > 0)  # the rope pulls
+        model = system.model
+        lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+        for i in range(nv):
+            if np.isfinite(lower[i]):
+                opti.subject_to(self.q[i, :] >= lower[i])
+            if np.isfinite(upper[i]):
+                opti.subject_to(self.q[i, :] <= upper[i])
+        opti.subject_to(self.duration >= 1e-2)
+        opti.minimize(self.duration)
+        opti.solver(
+            "ipopt",
+            {"print_time": False},
+            {"print_level": 0, "sb": "yes", "tol": options.ipopt_tol, "max_iter": options.max_iter},
+        )
+
+    def warm_start(self, path: TimedSpline) -> None:
+        """Initial values from a node path: τ, free node values and the flat map at the samples."""
+        opti = self.opti
+        opti.set_initial(self.duration, path.duration)
+        values = np.array(path.points).T
+        opti.set_initial(self.free, values[:, ~self.fixed])
+        motion = self.flat.solve(path.reference(self.samples * path.duration))
+        opti.set_initial(self.q, motion.q)
+        opti.set_initial(self.v, motion.dq)
+        opti.set_initial(self.a, motion.ddq)
+
+    def set_scale(self, scales: dict[str, float]) -> None:
+        """Bound of each limit as a fraction of its value (tightened after a dense check)."""
+        for key, (parameter, _) in self.bounds.items():
+            self.opti.set_value(parameter, scales[key])
+
+    def solve(self) -> tuple[TimedSpline | None, dict[str, Any]]:
+        """Solve; the node path and IPOPT's statistics (None when IPOPT did not succeed)."""
+        try:
+            solution = self.opti.solve()
+            ok = True
+        except RuntimeError:
+            solution, ok = self.opti.debug, False
+        stats = self.opti.stats()
+        info = {
+            "return_status": stats.get("return_status"),
+            "iterations": int(stats.get("iter_count", 0)),
+            "success": ok,
+        }
+        if not ok:
+            return None, info
+        duration = float(solution.value(self.duration))
+        free = np.atleast_2d(np.array(solution.value(self.free))).reshape(3, -1)
+        return self._path(duration, free), info
+
+    def _path(self, duration: float, free: np.ndarray) -> TimedSpline:
+        points = np.empty((3, self.nodes.size))
+        points[:, ~self.fixed] = free
+        points[:, self.fixed] = self.fixed_points
+        return TimedSpline(points=tuple(map(tuple, points.T)), times=tuple(self.nodes * duration))
+
+
+def plan_optimal(
+    flat: FlatMap,
+    path: LoadPath,
+    limits: tuple[Limit, ...],
+    options: OptimalOptions | None = None,
+    profile: PlanResult | None = None,
+) -> PlanResult:
+    """Minimum-time rest-to-rest motion keeping every limit (use ≤ PLAN_TARGET on a 1 ms grid).
+
+    ``profile`` is the ``profile`` plan of the same request (computed when not given): the start
+    of the optimisation and the answer when the optimiser cannot beat it.
+    """
+    options = options or OptimalOptions()
+    start = time.perf_counter()
+    profile = profile or plan_profile(flat, path, limits)
+    nodes, fixed = _node_fractions(path, profile, options.intervals)
+    planned = profile.path
+    initial = TimedSpline(
+        points=tuple(map(tuple, planned.reference(nodes * planned.duration)[0].T)),
+        times=tuple(nodes * planned.duration),
+    )
+    fixed_points = np.array(initial.points).T[:, fixed]
+    samples = np.linspace(0.0, 1.0, options.intervals * options.samples_per_interval + 1)
+    problem = _Problem(flat, nodes, fixed, fixed_points, samples, limits, options)
+    scales = {limit.key: PLAN_TARGET for limit in limits}
+    problem.warm_start(initial)
+    solves: list[dict[str, Any]] = []
+    best: tuple[TimedSpline, Any] | None = None
+    for _ in range(options.refinements + 1):
+        problem.set_scale(scales)
+        candidate, info = problem.solve()
+        solves.append(info)
+        if candidate is None:
+            break
+        check = assess(flat, candidate, limits, DENSE_STEP, DENSE_ACCEPT)
+        info["duration"] = candidate.duration
+        info["dense_worst_use"] = check.worst_use
+        if check.feasible:
+            best = (candidate, check)
+            break
+        if check.report is None:
+            break
+        for key, c in check.report.checks.items():  # tighten what the dense grid exceeded
+            if c["use"] is not None and c["use"] > PLAN_TARGET:
+                scales[key] *= PLAN_TARGET / c["use"]
+        problem.warm_start(candidate)
+    stats: dict[str, Any] = {
+        "solver": "casadi Opti + IPOPT",
+        "nodes": int(nodes.size),
+        "free_nodes": int((~fixed).sum()),
+        "samples": int(samples.size),
+        "solves": solves,
+        "profile_duration_s": profile.duration,
+    }
+    if best is None or best[0].duration >= profile.duration:
+        stats["result"] = "profile plan kept: the optimiser did not find a faster feasible motion"
+        stats["wall_time_s"] = time.perf_counter() - start
+        return PlanResult("optimal", profile.path, profile.assessment, stats)
+    stats["result"] = "optimal"
+    stats["wall_time_s"] = time.perf_counter() - start
+    return PlanResult("optimal", best[0], best[1], stats)

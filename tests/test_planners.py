@@ -1,0 +1,170 @@
+"""The planners: profile (bisection on the flat map) and optimal (IPOPT), on coarse problems."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import one_error_line
+from test_generic import gantry_system
+
+import crane_sim
+from crane_sim.cli import main
+from crane_sim.errors import InfeasibleMotionError
+from crane_sim.io.planned import planned_scenario
+from crane_sim.io.scenario import load_scenario
+from crane_sim.model.crane import CraneModel
+from crane_sim.model.parameters import CraneParameters
+from crane_sim.plan.assess import assess
+from crane_sim.plan.flat_map import FlatMap
+from crane_sim.plan.limits import Limits, resolve_limits
+from crane_sim.plan.optimal_planner import OptimalOptions, plan_optimal
+from crane_sim.plan.paths import make_path
+from crane_sim.plan.profile_planner import DENSE_STEP, plan_profile
+from crane_sim.plan.splines import TimedSpline
+
+LIMITS = Limits(max_swing=0.06, min_tension=100.0, inputs={"M_b": 900.0, "F": 60.0},
+                speeds={"phi": 0.4})  # fmt: skip
+COARSE = OptimalOptions(intervals=6, samples_per_interval=6, refinements=6)
+
+
+@pytest.fixture(scope="module")
+def heavy() -> tuple[FlatMap, tuple]:
+    crane = CraneModel.from_parameters(CraneParameters(load_mass=300.0))
+    return FlatMap(crane.system), resolve_limits(LIMITS, crane.system)
+
+
+@pytest.fixture(scope="module")
+def short_path():
+    return make_path("line", (5.0, 0.0, -5.0), (4.0, 3.0, -3.5), 10.0, 2.5)
+
+
+@pytest.fixture(scope="module")
+def profile_plan(heavy, short_path):
+    flat, limits = heavy
+    return plan_profile(flat, short_path, limits)
+
+
+def test_profile_plan_is_the_shortest_feasible_duration(heavy, short_path, profile_plan) -> None:
+    flat, limits = heavy
+    duration = profile_plan.duration
+    assert profile_plan.assessment.feasible
+    # brute force around the answer: 2 ms shorter breaks a limit, the plan keeps them all
+    shorter = assess(flat, short_path.with_duration(duration - 2e-3), limits, DENSE_STEP)
+    assert not shorter.feasible and shorter.worst_use > 1.0
+    assert max(c["use"] for c in profile_plan.assessment.report.checks.values()) > 0.999
+    # shape and tau0/tau kept
+    assert profile_plan.path.profile.accel_time / duration == pytest.approx(0.25)
+    assert profile_plan.path.start == short_path.start
+
+
+def test_optimal_plan_is_faster_and_keeps_the_limits_between_its_samples(
+    heavy, short_path, profile_plan
+) -> None:
+    flat, limits = heavy
+    plan = plan_optimal(flat, short_path, limits, COARSE, profile=profile_plan)
+    assert plan.stats["result"] == "optimal"
+    assert plan.duration < 0.9 * profile_plan.duration
+    assert isinstance(plan.path, TimedSpline)
+    ends = plan.path.reference(np.array([0.0, plan.duration]))
+    np.testing.assert_allclose(ends[0].T, [short_path.start, short_path.target], atol=1e-12)
+    np.testing.assert_allclose(ends[1:], 0.0, atol=1e-10)  # rest to rest
+    dense = assess(flat, plan.path, limits, 2e-4)  # finer than the planner's own 1 ms check
+    assert dense.worst_use <= 1.0
+    # the planned scenario, solved by the DAE (bdf4), keeps every limit and tracks the path
+    base = crane_sim.Scenario(crane=CraneParameters(load_mass=300.0), limits=LIMITS)
+    planned = planned_scenario(base, plan).with_overrides(method="bdf4")
+    results = crane_sim.run(planned)
+    assert results.summary["limits"]["first_violation"] is None
+    assert results.summary["errors"]["max_constraint_violation_m"] < 1e-9
+    uses = [c["use"] for c in results.summary["limits"]["checks"].values()]
+    assert max(uses) == pytest.approx(dense.worst_use, abs=2e-3)
+
+
+def test_waypoints_are_kept_by_the_optimal_plan(heavy) -> None:
+    flat, limits = heavy
+    points = ((5.0, 0.0, -5.0), (4.0, 2.0, -4.0), (3.0, 3.0, -3.5))
+    path = make_path("waypoints", points[0], points[-1], 12.0, 3.0, points=points)
+    profile = plan_profile(flat, path, limits)
+    plan = plan_optimal(flat, path, limits, COARSE, profile=profile)
+    assert plan.duration <= profile.duration
+    spline = plan.path
+    passed = [np.linalg.norm(spline.waypoints - p, axis=1).min() for p in points]
+    assert max(passed) < 1e-12  # every waypoint is a node of the planned spline
+
+
+@pytest.mark.parametrize(
+    ("limits", "target", "message"),
+    [
+        (Limits(inputs={"M_w": 200.0}), (4.0, 3.0, -3.5),
+         r"limits.inputs.M_w = 200 N·m is below the 294.3 N·m that holding the 300 kg load"),
+        (Limits(min_tension=3000.0), (4.0, 3.0, -3.5),
+         r"limits.min_tension = 3000 N exceeds the load's weight m g = 2943 N"),
+        (Limits(), (12.0, 0.0, -3.0), r"the target \[12.0, 0.0, -3.0\] m is out of reach: .* s = 12"),
+    ],
+)  # fmt: skip
+def test_infeasible_requests_name_the_limit(heavy, limits, target, message) -> None:
+    flat, _ = heavy
+    path = make_path("line", (5.0, 0.0, -5.0), target, 10.0, 2.5)
+    with pytest.raises(InfeasibleMotionError, match=message):
+        plan_profile(flat, path, resolve_limits(limits, flat.system))
+
+
+def test_profile_planner_works_on_the_gantry_crane() -> None:
+    system = gantry_system()
+    flat = FlatMap(system)
+    limits = resolve_limits(Limits(max_swing=0.05, inputs={"F_x": 400.0}), system)
+    path = make_path("line", (1.0, -2.0, -6.0), (8.0, 3.0, -2.5), 20.0, 5.0)
+    plan = plan_profile(flat, path, limits)
+    uses = {k: c["use"] for k, c in plan.assessment.report.checks.items()}
+    assert max(uses.values()) > 0.999 and plan.duration < 20.0
+    assert not assess(flat, path.with_duration(plan.duration - 2e-3), limits, DENSE_STEP).feasible
+
+
+PLAN_SCENARIO = """
+name = "short"
+[crane]
+load_mass = 300.0
+[trajectory]
+kind = "line"
+start = [5.0, 0.0, -5.0]
+target = [4.0, 3.0, -3.5]
+duration = 10.0
+accel_time = 2.5
+[solver]
+method = "flat"
+dt = 0.05
+[limits]
+max_swing = 0.06
+[limits.inputs]
+F = 60.0
+"""
+
+
+def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys) -> None:
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(PLAN_SCENARIO, encoding="utf-8")
+    out = tmp_path / "plan"
+    assert main(["plan", str(scenario), "--method", "profile", "--out", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "active limits:" in report and "check run of planned.toml (flat)" in report
+    assert sorted(p.name for p in out.iterdir()) == ["figures", "plan.json", "planned.toml"]
+    assert (out / "figures" / "limits.png").stat().st_size > 10_000
+    plan = json.loads((out / "plan.json").read_text())
+    assert set(plan) >= {"duration", "active_limits", "margins", "solver", "verification"}
+    assert plan["verification"]["first_violation"] is None
+    data = tomllib.loads((out / "planned.toml").read_text())
+    assert data["trajectory"]["duration"] == pytest.approx(plan["duration"])
+    assert Path(data["crane"]["urdf"]).is_absolute()
+    planned = load_scenario(out / "planned.toml")
+    assert planned.limits == load_scenario(scenario).limits
+    assert main(["run", str(out / "planned.toml"), "--out", str(tmp_path / "run"),
+                 "--no-rerun", "--no-figures", "-q"]) == 0  # fmt: skip
+    # infeasible: exit 1, one line naming the limit, nothing written
+    scenario.write_text(PLAN_SCENARIO.replace("F = 60.0", "M_w = 10.0"), encoding="utf-8")
+    assert main(["plan", str(scenario), "--out", str(tmp_path / "bad")]) == 1
+    assert "limits.inputs.M_w = 10 N·m is below" in one_error_line(capsys.readouterr().err)
+    assert not (tmp_path / "bad").exists()
