@@ -52,7 +52,7 @@ def test_unknown_names_are_refused(crane: CraneModel, limits: Limits, message: s
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"max_swing": 2.0}, "limits.max_swing must be < pi/2"),
+        ({"max_swing": 2.0}, "limits.max_swing must be > 0 and <= 1.5708 rad"),
         ({"min_tension": -1.0}, "limits.min_tension must be > 0"),
         ({"inputs": {"F": "x"}}, "limits.inputs.F must be a number"),
     ],
