@@ -99,6 +99,7 @@ BOUNDS: dict[str, Bounds] = {
     # [solver]
     "solver.dt": Bounds(0.0, 1e3, "s", low_open=True),
     "solver.tol": Bounds(1e-14, 1e-2),
+    "solver.max_iter": Bounds(1, 1000, "iterations"),  # Newton converges in a few or not at all
     # [control]: gains of (5.2)
     "control.beta": Bounds(0.0, 1e4, "1/s²", low_open=True),
     "control.alpha": Bounds(0.0, 1e3, "1/s"),

@@ -25,7 +25,7 @@ from crane_sim.errors import InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.feasibility import check_motion
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.inverse.reactions import constraint_reactions
-from crane_sim.inverse.servo import ServoEquations, ServoOptions, ServoSolver, partition_condition
+from crane_sim.inverse.servo import ServoEquations, ServoOptions, ServoSolver, check_partition
 from crane_sim.io.results import (
     CLOSED_LOOP_COLUMNS,
     INPUT_COLUMNS,
@@ -180,7 +180,7 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
         ddq = crane.to_paper(along["acceleration"])
     reactions = constraint_reactions(crane, q, dq, ddq, along["output_acceleration"])
     check_motion(crane, t, along["output"], q, reactions[2])
-    stats["partition_condition_max"] = partition_condition(t, along["W"])
+    stats["partition_condition_max"] = check_partition(t, along["W_condition"])
     solve_time = time.perf_counter() - start
     stats.update(
         method=solver_spec.method,

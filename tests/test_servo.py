@@ -152,7 +152,7 @@ def test_casadi_vm_fallback_matches_native(crane, monkeypatch) -> None:
     reference = path.reference(t)
     native = ServoSolver(crane.system, ServoOptions(order=3)).solve(t, reference[0], reference[2])
     monkeypatch.setenv("CRANE_SIM_NO_COMPILE", "1")
-    with pytest.warns(RuntimeWarning, match="no C compiler"):
+    with pytest.warns(RuntimeWarning, match="casadi's virtual machine"):
         vm = ServoSolver(crane.system, ServoOptions(order=3)).solve(t, reference[0], reference[2])
     assert vm.backend == "casadi-vm" and native.backend == "native"
     # same algorithm, different LU: round-off (amplified ~Δt⁻² in u) only
@@ -202,7 +202,7 @@ def toy_stepper(residual):
     """A compiled stepper for a 1-coordinate toy residual r(z) with z = [q, v, u]."""
     import casadi as ca
 
-    from crane_sim.inverse.codegen import make_stepper
+    from crane_sim.inverse.stepper import make_stepper
 
     z, p = ca.SX.sym("z", 3), ca.SX.sym("p", 1 + 2 + 9)
     r = residual(z)

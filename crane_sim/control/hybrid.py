@@ -18,8 +18,8 @@ import numpy as np
 
 from crane_sim.control.plant import Plant
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, SolverError
-from crane_sim.inverse.codegen import PreparedStep
 from crane_sim.inverse.servo import BDF_COEFFICIENTS, ServoSolver
+from crane_sim.inverse.stepper import PreparedStep
 
 DIVERGENCE_LIMIT_M = 2.0
 """A load error larger than this [m] means the loop has diverged."""

@@ -11,7 +11,8 @@ coordinates, the unknowns of one step are z = [q, v, u] (2n + m) and the equatio
 
 where ' is the BDF-k derivative at t_{n+1}, D = [I; −W⁻¹U] from the partitioning C = [U, W] (4.2),
 and s is the stabilising term αċ + βc + γ∫c of (5.2) (zero for pure inverse dynamics). Newton uses
-the exact Jacobian of the casadi twin, generated as C and compiled once (see :mod:`crane_sim.inverse.codegen`).
+the exact Jacobian of the casadi twin, generated as C and compiled once per model structure (see
+:mod:`crane_sim.inverse.kernels`).
 """
 
 from __future__ import annotations
@@ -20,12 +21,13 @@ import time
 from dataclasses import dataclass, field
 from functools import cached_property
 
-import casadi as ca
 import numpy as np
 
+from crane_sim.checks import BOUNDS
 from crane_sim.errors import InfeasibleMotionError, SolverError
-from crane_sim.inverse.codegen import NativeStepper, PythonStepper, StepOutcome, make_stepper
-from crane_sim.model.symbolic import symbolic_dynamics
+from crane_sim.inverse.kernels import OUTPUT_AXES, model_kernels
+from crane_sim.inverse.stepper import StepOutcome, Stepper
+from crane_sim.model.structure import parameter_values
 from crane_sim.model.system import ServoSystem
 
 BDF_COEFFICIENTS: dict[int, tuple[float, ...]] = {
@@ -37,7 +39,8 @@ BDF_COEFFICIENTS: dict[int, tuple[float, ...]] = {
 }
 """Fixed-step BDF-k coefficients α_j: Σ_j α_j y_{n+1−j} = Δt y'_{n+1}."""
 
-OUTPUT_AXES = ("x", "y", "z")
+MAX_NEWTON_ITERATIONS = int(BOUNDS["solver.max_iter"].high)
+"""Upper bound of Newton iterations per step (the compiled stepper counts in a C int)."""
 SINGULAR_W_CONDITION = 1e12
 """The partition block W of (4.2) counts as singular above this condition number."""
 
@@ -52,16 +55,25 @@ def partition_condition(t: np.ndarray, w_blocks: np.ndarray, pose: str | None = 
     cond = np.full(len(w_blocks), np.inf)
     if finite.any():
         cond[finite] = np.linalg.cond(w_blocks[finite])
-    bad = np.flatnonzero(~(cond <= SINGULAR_W_CONDITION))
+    return check_partition(t, cond, pose)
+
+
+def check_partition(t: np.ndarray, condition: np.ndarray, pose: str | None = None) -> float:
+    """Largest of the condition numbers of W (4.2) at the times ``t``; raise where W is singular.
+
+    Raises InfeasibleMotionError naming the first time the condition number exceeds
+    SINGULAR_W_CONDITION (or is not finite).
+    """
+    bad = np.flatnonzero(~(condition <= SINGULAR_W_CONDITION))
     if bad.size:
         i = bad[0]
         where = f"; pose {pose}" if pose else ""
         raise InfeasibleMotionError(
             f"singular partition block W of C = [U, W] (4.2) at t = {t[i]:.4g} s "
-            f"(condition number {cond[i]:.3g}){where}",
+            f"(condition number {condition[i]:.3g}){where}",
             time=float(t[i]),
         )
-    return float(cond.max())
+    return float(condition.max())
 
 
 @dataclass(frozen=True)
@@ -82,122 +94,88 @@ class ServoOptions:
             raise ValueError(
                 f"BDF order must be one of {sorted(BDF_COEFFICIENTS)}, got {self.order}"
             )
+        if not 1 <= self.max_iter <= MAX_NEWTON_ITERATIONS:
+            raise ValueError(
+                f"max_iter must be within [1, {MAX_NEWTON_ITERATIONS}], got {self.max_iter}"
+            )
 
 
 class ServoEquations:
-    """The symbolic governing equations (4.1)/(5.1) of one system, and functions derived from them.
+    """The governing equations (4.1)/(5.1) of one system: its compiled kernels with its π bound.
 
-    Residual parameters p = [a0, qh (n), vh (n), γ_d (3), γ̈_d (3), s (3)]: the BDF derivative of
-    y is a0·y + yh, and s is the stabilising term of (5.2).
+    Cheap to make: the kernels (:mod:`crane_sim.inverse.kernels`) are shared by every system of the
+    same structure and built once per process. Residual parameters p = [a0, qh (n), vh (n),
+    γ_d (3), γ̈_d (3), s (3), π]: the BDF derivative of y is a0·y + yh, s is the stabilising term of
+    (5.2) and π the model's parameters (:mod:`crane_sim.model.structure`).
     """
 
     def __init__(self, system: ServoSystem) -> None:
         self.system = system
-        twin = symbolic_dynamics(system)
-        n, n_u = system.nv, len(system.input_names)
-        ind, dep = list(system.independent), list(system.dependent)
-        q, v = twin.q, twin.v
-        u = ca.SX.sym("u", n_u)
-        a0 = ca.SX.sym("a0")
-        q_hist, v_hist = ca.SX.sym("qh", n), ca.SX.sym("vh", n)
-        gamma, ddgamma, stab = ca.SX.sym("gamma", 3), ca.SX.sym("ddgamma", 3), ca.SX.sym("stab", 3)
-        actuation = ca.DM(system.actuation)
-        force = actuation.T @ u - twin.bias_forces - ca.DM(system.damping) * v
-        jac = twin.output_jacobian
-        w_block, u_block = jac[:, dep], jac[:, ind]
-        complement = ca.SX.zeros(n, len(ind))
-        complement[ind, :] = ca.SX.eye(len(ind))
-        complement[dep, :] = -ca.solve(w_block, u_block)
-        accel_free = ca.solve(twin.mass_matrix, force)
-        dv = a0 * v + v_hist
-        residual = ca.vertcat(
-            a0 * q + q_hist - v,
-            complement.T @ (twin.mass_matrix @ dv - force),
-            jac @ accel_free - (ddgamma - twin.output_bias_acceleration) + stab,
-            twin.output_position - gamma,
-        )
-        z = ca.vertcat(q, v, u)
-        params = ca.vertcat(a0, q_hist, v_hist, gamma, ddgamma, stab)
-        self.n, self.n_u = n, n_u
-        self.n_z = 2 * n + n_u
-        self.n_ref = 9
-        self.residual_jacobian = ca.Function(
-            "servo_residual", [z, params], [residual, ca.densify(ca.jacobian(residual, z))]
-        )
-        self.residual = ca.Function("residual", [z, params], [residual])
-        self.diagnostics = ca.Function(
-            "diagnostics",
-            [q, v, u],
-            [
-                w_block,
-                jac @ ca.solve(twin.mass_matrix, actuation.T),
-                accel_free,
-                twin.output_position,
-                jac @ accel_free + twin.output_bias_acceleration,
-            ],
-            ["q", "v", "u"],
-            ["W", "CMinvBT", "acceleration", "output", "output_acceleration"],
-        )
-        """(q, v, u) -> W of (4.2), C M⁻¹ Bᵀ (section 3), v̇ = M⁻¹F, Φ(q), Φ̈ = C v̇ + Ċ v."""
-        # static equilibrium at rest with the output at γ: (4.1b)-(4.1d) with v = v' = 0
-        rest = ca.vertcat(complement.T @ (-force), jac @ accel_free, twin.output_position - gamma)
-        rest = ca.substitute(rest, v, ca.SX.zeros(n))
-        self.rest_equations = ca.Function("rest", [ca.vertcat(q, u), gamma], [rest])
-        names = [f"kinematics (4.1a) {c}" for c in system.coordinate_names]
-        names += [f"projected dynamics (4.1b) {system.coordinate_names[i]}" for i in ind]
-        names += [f"acceleration constraint b (4.1c) {a}" for a in OUTPUT_AXES]
-        names += [f"servo constraint c (4.1d) {a}" for a in OUTPUT_AXES]
-        self.equation_names = tuple(names)
+        self.kernels = model_kernels(system)
+        self.parameters = parameter_values(system)
+        self.n, self.n_u = self.kernels.n, self.kernels.n_u
+        self.n_z, self.n_ref = self.kernels.n_z, self.kernels.n_ref
+
+    @property
+    def equation_names(self) -> tuple[str, ...]:
+        """Name of each row of the residual r of (5.1), for failure messages."""
+        names = self.system.coordinate_names
+        rows = [f"kinematics (4.1a) {c}" for c in names]
+        rows += [f"projected dynamics (4.1b) {names[i]}" for i in self.system.independent]
+        rows += [f"acceleration constraint b (4.1c) {a}" for a in OUTPUT_AXES]
+        rows += [f"servo constraint c (4.1d) {a}" for a in OUTPUT_AXES]
+        return tuple(rows)
+
+    def residual(self, z: np.ndarray, step_params: np.ndarray) -> np.ndarray:
+        """r(z; p) of (5.1) for the step parameters [a0, qh, vh, ref] (π appended here)."""
+        return self.kernels.residual(z, np.concatenate([step_params, self.parameters]))
 
     def evaluate_along(self, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         """The diagnostics at every sample of a motion (arrays (n, N) in Pinocchio order).
 
-        Returns W (N, 3, 3), CMinvBT (N, 3, n_u), its singular values (N, 3), acceleration (n, N),
-        output (3, N) and output_acceleration (3, N).
+        Returns W (N, 3, 3) of (4.2) and its condition numbers W_condition (N,), CMinvBT
+        (N, 3, n_u) and its singular values (N, 3) (section 3), acceleration v̇ = M⁻¹F (n, N),
+        output Φ (3, N) and output_acceleration Φ̈ = C v̇ + Ċ v (3, N).
         """
-        count = q.shape[1]
-        out = self.diagnostics.map(count)(q=q, v=v, u=u)
-        n_u = self.n_u
-        w_block = np.array(out["W"]).reshape(3, count, 3).transpose(1, 0, 2)
-        cmb = np.array(out["CMinvBT"]).reshape(3, count, n_u).transpose(1, 0, 2)
+        kernels = self.kernels
+        w_block, cmb, accel, output, output_acc = kernels.evaluate(
+            "servo_along", [q.T, v.T, u.T, self.parameters]
+        )
+        w_values = kernels.singular_values(w_block)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            condition = w_values[:, 0] / w_values[:, -1]
         return {
             "W": w_block,
+            "W_condition": np.where(np.isfinite(w_block).all(axis=(1, 2)), condition, np.inf),
             "CMinvBT": cmb,
-            "singular_values": np.linalg.svd(cmb, compute_uv=False),
-            "acceleration": np.array(out["acceleration"]),
-            "output": np.array(out["output"]),
-            "output_acceleration": np.array(out["output_acceleration"]),
+            "singular_values": kernels.singular_values(cmb),
+            "acceleration": accel[:, :, 0].T,
+            "output": output[:, :, 0].T,
+            "output_acceleration": output_acc[:, :, 0].T,
         }
 
     @cached_property
-    def stepper(self) -> NativeStepper | PythonStepper:
-        """The compiled stepper (or the casadi-VM fallback when no C compiler exists)."""
-        return make_stepper(self.residual_jacobian, self.n, self.n_z, self.n_ref)
+    def stepper(self) -> Stepper:
+        """The compiled stepper (or the casadi-VM fallback when no C compiler exists), π bound."""
+        return self.kernels.stepper(self.parameters)
 
     def rest_state(self, gamma0: np.ndarray, tol: float = 1e-12) -> np.ndarray:
         """z0 = [q0, 0, u0]: the system at rest holding its output at γ0 (rope vertical for the crane)."""
         system = self.system
-        guess_q = system.rest_guess(gamma0)
-        unknown = ca.SX.sym("qu", self.n + self.n_u)
-        gamma = ca.DM(gamma0)
-        equations = ca.Function("rest_at", [unknown], [self.rest_equations(unknown, gamma)])
-        solver = ca.rootfinder(
-            "rest", "newton", equations, {"abstol": tol, "max_iter": 50, "error_on_fail": False}
-        )
-        solution = np.array(solver(np.concatenate([guess_q, np.zeros(self.n_u)]))).ravel()
-        residual = np.abs(np.array(self.rest_equations(solution, gamma)).ravel()).max()
-        if not np.all(np.isfinite(solution)) or residual > 1e-8:
+        guess = np.concatenate([system.rest_guess(gamma0), np.zeros(self.n_u)])
+        solution, residual = self.kernels.rest(guess, gamma0, self.parameters, tol)
+        q0, u0 = solution[: self.n], solution[self.n :]
+        where = f"at rest holding {list(map(float, gamma0))}"
+        if np.all(np.isfinite(solution)):  # a singular W is the reason to name, if it is one
+            along = self.evaluate_along(q0[:, None], np.zeros((self.n, 1)), u0[:, None])
+            check_partition(np.zeros(1), along["W_condition"], where)
+        if not np.all(np.isfinite(solution)) or not residual <= 1e-8:
             raise InfeasibleMotionError(
                 f"no rest state holds the output at {list(map(float, gamma0))}: static residual "
                 f"{residual:.3g}",
                 time=0.0,
             )
-        q0 = solution[: self.n]
-        w_block = np.array(self.diagnostics(q0, np.zeros(self.n), solution[self.n :])[0])
-        partition_condition(
-            np.zeros(1), w_block[None], f"at rest holding {list(map(float, gamma0))}"
-        )
-        return np.concatenate([q0, np.zeros(self.n), solution[self.n :]])
+        return np.concatenate([q0, np.zeros(self.n), u0])
 
 
 @dataclass
@@ -308,7 +286,7 @@ class ServoSolver:
                 ref[step],
             ]
         )
-        residual = np.array(eq.residual(iterate, params)).ravel()
+        residual = eq.residual(iterate, params)
         n = eq.n
         names = self.system.coordinate_names
         pose = ", ".join(f"{names[i]} = {iterate[i]:.4g}" for i in range(eq.n))
@@ -318,8 +296,10 @@ class ServoSolver:
             (q_fail >= model.lowerPositionLimit) & (q_fail <= model.upperPositionLimit)
         )
         if plausible:  # a diverged iterate says nothing about W at the true solution
-            w_block = np.array(eq.diagnostics(q_fail, iterate[n : 2 * n], iterate[2 * n :])[0])
-            partition_condition(np.array([time_fail]), w_block[None], pose)
+            along = eq.evaluate_along(
+                q_fail[:, None], iterate[n : 2 * n, None], iterate[2 * n :, None]
+            )
+            check_partition(np.array([time_fail]), along["W_condition"], pose)
         finite = np.where(np.isfinite(residual), np.abs(residual), np.inf)
         worst = np.argsort(-finite)[:3]
         failing = "; ".join(f"{eq.equation_names[i]}: {residual[i]:.3g}" for i in worst)

@@ -8,6 +8,10 @@ axis (one coordinate each). The dynamics follow from the Lagrangian L = T − V:
     h(q, v) = ∂(M v)/∂q · v − ½ ∂(vᵀ M v)/∂q + ∂V/∂q        (Coriolis, centrifugal, gravity of 2.8)
 
 which is what Pinocchio's CRBA and nonLinearEffects compute, so the two check each other.
+
+The model's data enter as symbols π (:mod:`crane_sim.model.structure`): the expressions, and the C
+code generated from them, depend only on the system's structure, and any values of its masses,
+inertias, armature, gravity, damping and input gains can be plugged in at run time.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from crane_sim.errors import CraneSimError
+from crane_sim.model.structure import ModelStructure, model_structure, parameter_values
 from crane_sim.model.system import ServoSystem
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
@@ -45,8 +50,13 @@ class SymbolicDynamics:
 
     Attributes:
         q, v: the coordinate and velocity symbols (nv each).
-        mass_matrix: M(q), (nv × nv).
-        bias_forces: h(q, v) = C(q, v) v + g(q).
+        parameters: the parameter symbols π (see :mod:`crane_sim.model.structure`).
+        parameter_values: π of the system the twin was built from.
+        structure: the structure the expressions depend on.
+        mass_matrix: M(q; π), (nv × nv).
+        bias_forces: h(q, v; π) = C(q, v) v + g(q).
+        damping: d(π), the generalized viscous damping (nv,): force −d ⊙ v.
+        actuation: B(π) of eq. (2.9), (n_u × nv): generalized control force Bᵀu.
         output_position: Φ(q), the output point's world position (3.1; eq. 2.7 for the crane).
         output_jacobian: C(q) = ∂Φ/∂q (3.2).
         output_bias_acceleration: Ċ(q, v) v.
@@ -54,18 +64,27 @@ class SymbolicDynamics:
 
     q: ca.SX
     v: ca.SX
+    parameters: ca.SX
+    parameter_values: np.ndarray
+    structure: ModelStructure
     mass_matrix: ca.SX
     bias_forces: ca.SX
+    damping: ca.SX
+    actuation: ca.SX
     output_position: ca.SX
     output_jacobian: ca.SX
     output_bias_acceleration: ca.SX
 
     def functions(self) -> dict[str, ca.Function]:
-        """Numeric casadi Functions of every quantity, for checks and notebooks."""
+        """Numeric casadi Functions of every quantity (π fixed to the system's), for checks and notebooks."""
         q, v = self.q, self.v
+
+        def fixed(expression: ca.SX) -> ca.SX:
+            return ca.substitute(expression, self.parameters, ca.DM(self.parameter_values))
+
         return {
-            "mass_matrix": ca.Function("mass_matrix", [q], [self.mass_matrix]),
-            "bias_forces": ca.Function("bias_forces", [q, v], [self.bias_forces]),
+            "mass_matrix": ca.Function("mass_matrix", [q], [fixed(self.mass_matrix)]),
+            "bias_forces": ca.Function("bias_forces", [q, v], [fixed(self.bias_forces)]),
             "output_position": ca.Function("output_position", [q], [self.output_position]),
             "output_jacobian": ca.Function("output_jacobian", [q], [self.output_jacobian]),
             "output_bias_acceleration": ca.Function(
@@ -78,15 +97,23 @@ def symbolic_dynamics(system: ServoSystem) -> SymbolicDynamics:
     """Build the casadi twin of ``system.model`` (the same pin.Model the numeric side uses)."""
     model = system.model
     nv = model.nv
+    structure = model_structure(system)
     q = ca.SX.sym("q", nv)
     v = ca.SX.sym("v", nv)
+    pi = ca.SX.sym("pi", len(structure.parameter_names))
+
+    def par(name: str) -> ca.SX:
+        """The symbol of datum ``name``, or 0 where it is a structural zero."""
+        index = structure.index(name)
+        return ca.SX(0) if index is None else pi[index]
+
     rotations: list[ca.SX] = [ca.SX.eye(3)]
     positions: list[ca.SX] = [ca.SX.zeros(3)]
     # angular-velocity Jacobian of each joint frame, built up along the chain
     angular_jacobians: list[ca.SX] = [ca.SX.zeros(3, nv)]
     kinetic = ca.SX(0)
     potential = ca.SX(0)
-    gravity = np.asarray(model.gravity.linear, dtype=float)
+    gravity = ca.vertcat(*(par(f"gravity_{a}") for a in "xyz"))
     for i in range(1, model.njoints):
         joint = model.joints[i]
         kind, axis = _joint_kind_and_axis(joint)
@@ -105,18 +132,29 @@ def symbolic_dynamics(system: ServoSystem) -> SymbolicDynamics:
         rotations.append(rot)
         positions.append(pos)
         angular_jacobians.append(jac_w)
-        inertia = model.inertias[i]
-        if inertia.mass > 0 or np.any(inertia.inertia != 0):
-            com = pos + rot @ ca.SX(inertia.lever)
+        mass = par(f"body{i}.mass")
+        lever = ca.vertcat(*(par(f"body{i}.com_{a}") for a in "xyz"))
+        rotational = ca.SX.zeros(3, 3)
+        for r in range(3):
+            for c in range(r, 3):
+                rotational[r, c] = rotational[c, r] = par(f"body{i}.I{r}{c}")
+        if not (mass.is_zero() and rotational.is_zero()):
+            com = pos + rot @ lever
             com_velocity = ca.jtimes(com, q, v)
             omega = jac_w @ v
-            kinetic += 0.5 * inertia.mass * ca.dot(com_velocity, com_velocity)
-            kinetic += 0.5 * ca.dot(omega, rot @ ca.SX(inertia.inertia) @ rot.T @ omega)
-            potential -= inertia.mass * ca.dot(ca.SX(gravity), com)
-    kinetic += 0.5 * ca.dot(v, ca.SX(np.asarray(model.armature)) * v)
+            kinetic += 0.5 * mass * ca.dot(com_velocity, com_velocity)
+            kinetic += 0.5 * ca.dot(omega, rot @ rotational @ rot.T @ omega)
+            potential -= mass * ca.dot(gravity, com)
+    armature = ca.vertcat(*(par(f"armature{k}") for k in range(nv)))
+    kinetic += 0.5 * ca.dot(v, armature * v)
     mass_matrix = ca.simplify(ca.hessian(kinetic, v)[0])
     momentum = mass_matrix @ v
     bias = ca.jtimes(momentum, q, v) - ca.gradient(kinetic, q) + ca.gradient(potential, q)
+    n_u = system.actuation.shape[0]
+    actuation = ca.SX.zeros(n_u, nv)
+    for r in range(n_u):
+        for c in range(nv):
+            actuation[r, c] = par(f"B{r}{c}")
 
     frame = model.frames[system.output_frame_id]
     joint_id = frame.parentJoint
@@ -126,8 +164,13 @@ def symbolic_dynamics(system: ServoSystem) -> SymbolicDynamics:
     return SymbolicDynamics(
         q=q,
         v=v,
+        parameters=pi,
+        parameter_values=parameter_values(system),
+        structure=structure,
         mass_matrix=mass_matrix,
         bias_forces=bias,
+        damping=ca.vertcat(*(par(f"damping{k}") for k in range(nv))),
+        actuation=actuation,
         output_position=out_pos,
         output_jacobian=out_jac,
         output_bias_acceleration=out_bias,

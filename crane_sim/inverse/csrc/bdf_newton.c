@@ -3,8 +3,10 @@
  *
  * The residual r(z; p) and its exact dense Jacobian J = dr/dz come from casadi-generated code
  * (function `servo_residual`, inputs z and p, outputs r and J, column-major). z = [q, v, u].
- * The parameters p of one step are [a0, qh (nq), vh (nq), ref (n_ref)], where the BDF derivative
- * of y at t_{n+1} is a0 * y_{n+1} + yh with a0 = alpha_0 / dt and yh = sum_{j>=1} alpha_j y_{n+1-j} / dt.
+ * The parameters p of one step are [a0, qh (nq), vh (nq), ref (n_ref), model (n_par)], where the BDF
+ * derivative of y at t_{n+1} is a0 * y_{n+1} + yh with a0 = alpha_0 / dt and
+ * yh = sum_{j>=1} alpha_j y_{n+1-j} / dt, and model holds the model's parameters pi (masses, damping,
+ * ...: crane_sim.model.structure), the same for every step.
  * The history (order rows of q and of v, most recent first) is updated in place, so the same
  * routine advances a whole run (n_steps > 1) or one controller step (n_steps = 1).
  *
@@ -17,69 +19,27 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef long long int casadi_int;
+#include "kernels.h"
+
+/* A pivot below this fraction of its column's largest entry makes the iteration matrix singular. */
+#define SINGULAR_PIVOT 1e-13
+
 int servo_residual(const double** arg, double** res, casadi_int* iw, double* w, int mem);
 int servo_residual_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);
-
-/* Solve A x = b in place (A column-major n x n, overwritten by its LU factors). 0 if regular:
- * a pivot below 1e-13 of the largest entry of its own column of A counts as singular. The test
- * is per column because the columns of the iteration matrix differ by many orders of magnitude
- * (q, v and u columns scale with 1/dt, 1 and r_w), so one global threshold would misfire. */
-#define MAX_NZ 256
-static int lu_solve(int n, double* a, double* b) {
-  double column_size[MAX_NZ];
-  if (n > MAX_NZ) return 1;
-  for (int j = 0; j < n; ++j) {
-    column_size[j] = 0.0;
-    for (int i = 0; i < n; ++i) {
-      double v = fabs(a[i + j * n]);
-      if (v > column_size[j]) column_size[j] = v;
-    }
-  }
-  for (int k = 0; k < n; ++k) {
-    double tiny = 1e-13 * column_size[k];
-    int p = k;
-    double best = fabs(a[k + k * n]);
-    for (int i = k + 1; i < n; ++i) {
-      double v = fabs(a[i + k * n]);
-      if (v > best) { best = v; p = i; }
-    }
-    if (!(best > tiny)) return 1;
-    if (p != k) {
-      for (int j = 0; j < n; ++j) {
-        double t = a[k + j * n]; a[k + j * n] = a[p + j * n]; a[p + j * n] = t;
-      }
-      double t = b[k]; b[k] = b[p]; b[p] = t;
-    }
-    double inv = 1.0 / a[k + k * n];
-    for (int i = k + 1; i < n; ++i) {
-      double f = a[i + k * n] * inv;
-      if (f == 0.0) continue;
-      for (int j = k + 1; j < n; ++j) a[i + j * n] -= f * a[k + j * n];
-      b[i] -= f * b[k];
-    }
-  }
-  for (int i = n - 1; i >= 0; --i) {
-    double s = b[i];
-    for (int j = i + 1; j < n; ++j) s -= a[i + j * n] * b[j];
-    b[i] = s / a[i + i * n];
-  }
-  return 0;
-}
 
 /*
  * Returns -1 when every step converged, otherwise the index (0-based) of the step that failed;
  * that step's row of z then holds the last Newton iterate. status[step] is 0 (converged),
  * 1 (iteration cap), 2 (singular Jacobian) or 3 (non-finite residual).
  */
-int servo_bdf_run(int nq, int nz, int n_ref, int n_steps, int order, double dt,
-                  const double* alpha, const double* ref, const double* weight, double tol,
-                  int max_iter,
+int servo_bdf_run(int nq, int nz, int n_ref, int n_par, int n_steps, int order, double dt,
+                  const double* alpha, const double* ref, const double* model, const double* weight,
+                  double tol, int max_iter,
                   const double* z_before, double* z, double* q_hist, double* v_hist,
                   int* iterations, double* residual_norm, int* status) {
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   servo_residual_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  int np = 1 + 2 * nq + n_ref;
+  int np = 1 + 2 * nq + n_ref + n_par;
   const double** arg = malloc(sizeof(double*) * (size_t)(sz_arg > 2 ? sz_arg : 2));
   double** res = malloc(sizeof(double*) * (size_t)(sz_res > 2 ? sz_res : 2));
   casadi_int* iw = malloc(sizeof(casadi_int) * (size_t)(sz_iw + 1));
@@ -89,6 +49,7 @@ int servo_bdf_run(int nq, int nz, int n_ref, int n_steps, int order, double dt,
   double* jac = malloc(sizeof(double) * (size_t)(nz * nz));
   int failed = -1;
   double a0 = alpha[0] / dt;
+  if (n_par > 0) memcpy(p + 1 + 2 * nq + n_ref, model, sizeof(double) * (size_t)n_par);
   for (int step = 0; step < n_steps && failed < 0; ++step) {
     const double* zn = z + (size_t)step * nz;
     double* znew = z + (size_t)(step + 1) * nz;
@@ -119,7 +80,7 @@ int servo_bdf_run(int nq, int nz, int n_ref, int n_steps, int order, double dt,
       for (int i = 0; i < nz * nz && finite; ++i) if (!isfinite(jac[i])) finite = 0;
       if (!finite) { st = 3; break; }
       for (int i = 0; i < nz; ++i) r[i] = -r[i];
-      if (lu_solve(nz, jac, r)) { st = 2; break; }
+      if (crane_lu_solve(nz, jac, r, SINGULAR_PIVOT)) { st = 2; break; }
       double dz = 0.0;
       for (int i = 0; i < nz; ++i) {
         znew[i] += r[i];
@@ -144,3 +105,4 @@ int servo_bdf_run(int nq, int nz, int n_ref, int n_steps, int order, double dt,
   free(arg); free(res); free(iw); free(w); free(p); free(r); free(jac);
   return failed;
 }
+

@@ -1,0 +1,317 @@
+"""The compiled functions of one model structure: servo equations (4.1)/(5.1), diagnostics, dynamics.
+
+Generic over :class:`~crane_sim.model.system.ServoSystem`. From the casadi twin, with the model's
+parameters π as an input (:mod:`crane_sim.model.structure`), casadi generates C for
+
+- ``servo_residual(z, p) -> (r, ∂r/∂z)``: the step equations (5.1), p = [a0, qh, vh, γ_d, γ̈_d, s, π];
+- ``servo_rest(x, γ, π) -> (r, ∂r/∂x)``: static equilibrium with the output at γ, x = [q, u];
+- ``servo_along(q, v, u, π) -> (W, C M⁻¹ Bᵀ, v̇, Φ, Φ̈)``: diagnostics of a state (4.2, section 3);
+- ``inverse_dynamics(q, v, a, f, π) -> τ = M a + h + d ⊙ v − Cᵀ f``: the generalized force Bᵀu needed;
+- ``forward_dynamics(q, v, u, f, π) -> v̇ = M⁻¹ (Bᵀu − h − d ⊙ v + Cᵀ f)`` (2.8 with a force f on
+  the output point);
+- ``output_motion(q, v, a, π) -> (Φ, C v, C a + Ċ v)``: the output's position, velocity, acceleration;
+
+compiled once per structure with the drivers of ``csrc/`` (the BDF Newton stepper, the rest Newton,
+a map over samples and singular values) and cached (:mod:`crane_sim.inverse.codegen`). Every crane of
+one structure — whatever its masses, damping or winch — shares that library, and a process builds
+the symbolic expressions only when it has to compile, or when no compiler exists (then casadi's
+virtual machine evaluates the same Functions).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import threading
+from collections.abc import Sequence
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from crane_sim.inverse.codegen import CSRC, NO_COMPILE_ENV, load_library
+from crane_sim.inverse.stepper import (
+    MAX_UNKNOWNS,
+    STEPPER_SOURCES,
+    NativeStepper,
+    PythonStepper,
+    Stepper,
+)
+from crane_sim.model.structure import ModelStructure, model_structure
+from crane_sim.model.system import ServoSystem
+
+if TYPE_CHECKING:
+    import casadi as ca
+
+OUTPUT_AXES = ("x", "y", "z")
+KERNEL_SOURCES = (*STEPPER_SOURCES, CSRC / "rest_newton.c", CSRC / "kernel_map.c")
+FUNCTION_NAMES = (
+    "servo_residual",
+    "servo_rest",
+    "servo_along",
+    "inverse_dynamics",
+    "forward_dynamics",
+    "output_motion",
+)
+_KERNEL_SYMBOLS = ("servo_bdf_run", "servo_rest_solve", "kernel_map", "singular_values")
+_VOID_P = ctypes.c_void_p
+
+
+class SymbolicKernels:
+    """The casadi Functions of :data:`FUNCTION_NAMES` for one structure (π an input of each)."""
+
+    def __init__(self, system: ServoSystem) -> None:
+        import casadi as ca
+
+        from crane_sim.model.symbolic import symbolic_dynamics
+
+        twin = symbolic_dynamics(system)
+        n, n_u = system.nv, len(system.input_names)
+        ind, dep = list(system.independent), list(system.dependent)
+        q, v, pi = twin.q, twin.v, twin.parameters
+        u = ca.SX.sym("u", n_u)
+        a0 = ca.SX.sym("a0")
+        q_hist, v_hist = ca.SX.sym("qh", n), ca.SX.sym("vh", n)
+        gamma, ddgamma, stab = ca.SX.sym("gamma", 3), ca.SX.sym("ddgamma", 3), ca.SX.sym("stab", 3)
+        accel, force_out = ca.SX.sym("a", n), ca.SX.sym("f", 3)
+        mass = twin.mass_matrix
+        jac = twin.output_jacobian
+        force = twin.actuation.T @ u - twin.bias_forces - twin.damping * v
+        w_block, u_block = jac[:, dep], jac[:, ind]
+        complement = ca.SX.zeros(n, len(ind))
+        complement[ind, :] = ca.SX.eye(len(ind))
+        complement[dep, :] = -ca.solve(w_block, u_block)
+        accel_free = ca.solve(mass, force)
+        dv = a0 * v + v_hist
+        residual = ca.vertcat(
+            a0 * q + q_hist - v,
+            complement.T @ (mass @ dv - force),
+            jac @ accel_free - (ddgamma - twin.output_bias_acceleration) + stab,
+            twin.output_position - gamma,
+        )
+        z = ca.vertcat(q, v, u)
+        params = ca.vertcat(a0, q_hist, v_hist, gamma, ddgamma, stab, pi)
+        # static equilibrium at rest with the output at γ: (4.1b)-(4.1d) with v = v' = 0
+        rest = ca.vertcat(complement.T @ (-force), jac @ accel_free, twin.output_position - gamma)
+        rest = ca.substitute(rest, v, ca.SX.zeros(n))
+        rest_unknowns = ca.vertcat(q, u)
+        dense = ca.densify
+        self.functions: dict[str, ca.Function] = {
+            "servo_residual": ca.Function(
+                "servo_residual", [z, params], [residual, dense(ca.jacobian(residual, z))]
+            ),
+            "servo_rest": ca.Function(
+                "servo_rest", [rest_unknowns, gamma, pi],
+                [rest, dense(ca.jacobian(rest, rest_unknowns))],
+            ),
+            "servo_along": ca.Function(
+                "servo_along", [q, v, u, pi],
+                [dense(w_block), dense(jac @ ca.solve(mass, twin.actuation.T)), accel_free,
+                 twin.output_position, jac @ accel_free + twin.output_bias_acceleration],
+            ),
+            "inverse_dynamics": ca.Function(
+                "inverse_dynamics", [q, v, accel, force_out, pi],
+                [mass @ accel + twin.bias_forces + twin.damping * v - jac.T @ force_out],
+            ),
+            "forward_dynamics": ca.Function(
+                "forward_dynamics", [q, v, u, force_out, pi], [ca.solve(mass, force + jac.T @ force_out)]
+            ),
+            "output_motion": ca.Function(
+                "output_motion", [q, v, accel, pi],
+                [twin.output_position, jac @ v, jac @ accel + twin.output_bias_acceleration],
+            ),
+        }  # fmt: skip
+        self.structure: ModelStructure = twin.structure
+
+    def source(self) -> dict[str, str]:
+        """The generated C of every function, one file."""
+        import casadi as ca
+
+        generator = ca.CodeGenerator("model_kernels.c", {"with_header": False})
+        for name in FUNCTION_NAMES:
+            generator.add(self.functions[name])
+        return {"model_kernels.c": generator.dump()}
+
+
+class ModelKernels:
+    """The kernels of one structure: compiled where possible, else on casadi's virtual machine.
+
+    Made by :func:`model_kernels` (memoised by structure). Every method takes the model's π.
+    """
+
+    def __init__(self, system: ServoSystem, structure: ModelStructure) -> None:
+        self._system = system  # any system of this structure: only its structure is used
+        self.structure = structure
+        self.n, self.n_u = system.nv, len(system.input_names)
+        self.n_z = 2 * self.n + self.n_u
+        self.n_ref = 9
+        if self.n_z > MAX_UNKNOWNS:
+            raise ValueError(
+                f"the native stepper handles at most {MAX_UNKNOWNS} unknowns per step, got {self.n_z}"
+            )
+
+    @cached_property
+    def symbolic(self) -> SymbolicKernels:
+        """The casadi Functions (built on first use: to compile, or without a compiler)."""
+        return SymbolicKernels(self._system)
+
+    @cached_property
+    def library(self) -> ctypes.CDLL | None:
+        """The compiled library, or None (after one warning) where none can be built."""
+        lib = load_library(
+            "model_kernels", [self.structure.key, *FUNCTION_NAMES], KERNEL_SOURCES,
+            lambda: self.symbolic.source(), [*_KERNEL_SYMBOLS, *FUNCTION_NAMES],
+            "the servo solver and the diagnostics run on casadi's virtual machine",
+        )  # fmt: skip
+        if lib is not None:
+            lib.kernel_map.restype = ctypes.c_int
+            lib.kernel_map.argtypes = [_VOID_P, _VOID_P, ctypes.c_long, ctypes.c_int, _VOID_P,
+                                       _VOID_P, ctypes.c_int, _VOID_P, _VOID_P]  # fmt: skip
+            lib.singular_values.restype = ctypes.c_int
+            lib.singular_values.argtypes = [ctypes.c_long, ctypes.c_int, ctypes.c_int, _VOID_P,
+                                            _VOID_P]  # fmt: skip
+            lib.servo_rest_solve.restype = ctypes.c_int
+            lib.servo_rest_solve.argtypes = [ctypes.c_int, _VOID_P, _VOID_P, _VOID_P,
+                                             ctypes.c_double, ctypes.c_double, ctypes.c_int,
+                                             _VOID_P]  # fmt: skip
+        return lib
+
+    @property
+    def backend(self) -> str:
+        """ "native" (compiled) or "casadi-vm"."""
+        return "native" if self.library is not None else "casadi-vm"
+
+    def address(self, name: str) -> tuple[int, int]:
+        """C addresses of the generated function ``name`` and of its ``_work``; needs the library."""
+        lib = self.library
+        if lib is None:
+            raise RuntimeError("no compiled library: C addresses are not available")
+        return tuple(
+            ctypes.cast(getattr(lib, symbol), _VOID_P).value or 0
+            for symbol in (name, f"{name}_work")
+        )  # type: ignore[return-value]
+
+    def output_shapes(self, name: str) -> list[tuple[int, int]]:
+        """(rows, columns) of each output of function ``name``."""
+        n, n_u, dep = self.n, self.n_u, self.n - len(self._system.independent)
+        return {
+            "servo_along": [(dep, dep), (3, n_u), (n, 1), (3, 1), (3, 1)],
+            "inverse_dynamics": [(n, 1)],
+            "forward_dynamics": [(n, 1)],
+            "output_motion": [(3, 1), (3, 1), (3, 1)],
+        }[name]
+
+    def evaluate(self, name: str, inputs: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Function ``name`` at N samples: each input is (N, size) or (size,) (the same for all).
+
+        Returns each output as (N, rows, columns) — matrices in their natural (row, column) layout.
+        """
+        arrays = [np.ascontiguousarray(x, dtype=float) for x in inputs]
+        count = max((a.shape[0] for a in arrays if a.ndim == 2), default=1)
+        shapes = self.output_shapes(name)
+        lib = self.library
+        if lib is None:
+            return self._evaluate_vm(name, arrays, count, shapes)
+        outputs = [np.empty((count, r * c)) for r, c in shapes]
+        fn, work = self.address(name)
+        in_ptrs = (_VOID_P * len(arrays))(*(a.ctypes.data for a in arrays))
+        in_strides = (ctypes.c_long * len(arrays))(
+            *(a.shape[1] if a.ndim == 2 else 0 for a in arrays)
+        )
+        out_ptrs = (_VOID_P * len(outputs))(*(o.ctypes.data for o in outputs))
+        out_strides = (ctypes.c_long * len(outputs))(*(o.shape[1] for o in outputs))
+        if lib.kernel_map(fn, work, count, len(arrays), in_ptrs, in_strides, len(outputs),
+                          out_ptrs, out_strides):  # fmt: skip
+            raise RuntimeError(f"the compiled {name} failed")
+        # casadi writes matrices column-major
+        return [
+            o.reshape(count, c, r).transpose(0, 2, 1)
+            for o, (r, c) in zip(outputs, shapes, strict=True)
+        ]
+
+    def _evaluate_vm(
+        self, name: str, arrays: list[np.ndarray], count: int, shapes: list[tuple[int, int]]
+    ) -> list[np.ndarray]:
+        fn = self.symbolic.functions[name]
+        columns = [a.T if a.ndim == 2 else a[:, None] for a in arrays]
+        results = fn.map(count)(*columns)
+        results = results if isinstance(results, tuple | list) else [results]
+        out = []
+        for value, (r, c) in zip(results, shapes, strict=True):
+            block = np.array(value).reshape(r, count, c)  # casadi's map stacks columns side by side
+            out.append(block.transpose(1, 0, 2))
+        return out
+
+    def singular_values(self, matrices: np.ndarray) -> np.ndarray:
+        """Singular values (descending) of each matrix of ``matrices`` (N, m, n): (N, min(m, n))."""
+        matrices = np.asarray(matrices, dtype=float)
+        count, m, n = matrices.shape
+        lib = self.library
+        if lib is None or max(m, n) > 16:
+            return np.linalg.svd(matrices, compute_uv=False)
+        column_major = np.ascontiguousarray(matrices.transpose(0, 2, 1))
+        out = np.empty((count, min(m, n)))
+        lib.singular_values(count, m, n, column_major.ctypes.data, out.ctypes.data)
+        return out
+
+    def rest(
+        self, guess: np.ndarray, gamma: np.ndarray, parameters: np.ndarray, tol: float
+    ) -> tuple[np.ndarray, float]:
+        """Newton on the rest equations from ``guess`` = [q, u]: (x, max |r| at x)."""
+        x = np.array(guess, dtype=float)
+        gamma = np.ascontiguousarray(gamma, dtype=float)
+        parameters = np.ascontiguousarray(parameters, dtype=float)
+        lib = self.library
+        if lib is None:
+            return self._rest_vm(x, gamma, parameters, tol)
+        residual = ctypes.c_double(np.inf)
+        outcome = lib.servo_rest_solve(
+            x.size, x.ctypes.data, gamma.ctypes.data, parameters.ctypes.data, tol, 1e-12, 50,
+            ctypes.byref(residual),
+        )  # fmt: skip
+        return x, (float(residual.value) if outcome >= 0 else float("inf"))
+
+    def _rest_vm(
+        self, x: np.ndarray, gamma: np.ndarray, parameters: np.ndarray, tol: float
+    ) -> tuple[np.ndarray, float]:
+        import casadi as ca
+
+        fn = self.symbolic.functions["servo_rest"]
+        unknown = ca.SX.sym("x", x.size)
+        equations = ca.Function("rest_at", [unknown], [fn(unknown, gamma, parameters)[0]])
+        solver = ca.rootfinder(
+            "rest", "newton", equations, {"abstol": tol, "max_iter": 50, "error_on_fail": False}
+        )
+        solution = np.array(solver(x)).ravel()
+        residual = np.abs(np.array(fn(solution, gamma, parameters)[0])).max()
+        return solution, float(residual) if np.all(np.isfinite(solution)) else float("inf")
+
+    def stepper(self, parameters: np.ndarray) -> Stepper:
+        """The BDF Newton stepper of (5.1) for the model with parameters π."""
+        lib = self.library
+        if lib is None:
+            residual = self.symbolic.functions["servo_residual"]
+            return PythonStepper(residual, self.n, self.n_z, self.n_ref, parameters)
+        return NativeStepper(lib, self.n, self.n_z, self.n_ref, parameters)
+
+    def residual(self, z: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """r(z; p) of (5.1), p = [a0, qh, vh, ref, π] (for failure reports; casadi's VM)."""
+        return np.array(self.symbolic.functions["servo_residual"](z, params)[0]).ravel()
+
+
+_KERNELS: dict[str, ModelKernels] = {}
+_LOCK = threading.Lock()
+
+
+def model_kernels(system: ServoSystem) -> ModelKernels:
+    """The kernels of ``system``'s structure, made once per process and structure.
+
+    Setting ``CRANE_SIM_NO_COMPILE`` selects casadi's virtual machine for kernels made afterwards.
+    """
+    structure = model_structure(system)
+    key = f"{structure.key}:{'vm' if os.environ.get(NO_COMPILE_ENV) else 'native'}"
+    with _LOCK:
+        kernels = _KERNELS.get(key)
+        if kernels is None:
+            kernels = _KERNELS[key] = ModelKernels(system, structure)
+    return kernels
