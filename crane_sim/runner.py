@@ -13,13 +13,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from crane_sim.checks import show
-from crane_sim.control.hybrid import (
-    ClosedLoopError,
-    ClosedLoopResult,
-    Gains,
-    HybridController,
-    simulate,
-)
+from crane_sim.control.compiled_loop import simulate
+from crane_sim.control.hybrid import ClosedLoopError, ClosedLoopResult, Gains, HybridController
 from crane_sim.control.plant import Plant
 from crane_sim.errors import InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.feasibility import check_motion
@@ -35,7 +30,6 @@ from crane_sim.io.results import (
 )
 from crane_sim.io.scenario import PlantSpec, Scenario, time_grid
 from crane_sim.model.crane import CraneModel
-from crane_sim.model.system import SystemEvaluator
 from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, rope_swing
 from crane_sim.plan.splines import TablePath
 
@@ -265,14 +259,8 @@ def plant_crane(scenario: Scenario) -> CraneModel:
 
 
 def _plant_reactions(crane: CraneModel, loop: ClosedLoopResult, wind: np.ndarray) -> np.ndarray:
-    evaluator = SystemEvaluator(crane.system)
-    load_acc = np.column_stack(
-        [
-            evaluator.output_jacobian(loop.q[:, i]) @ loop.acceleration[:, i]
-            + evaluator.output_bias_acceleration(loop.q[:, i], loop.v[:, i])
-            for i in range(loop.t.size)
-        ]
-    )
+    equations = ServoEquations(crane.system)
+    load_acc = equations.output_motion(loop.q, loop.v, loop.acceleration)[2]
     q, dq, ddq = (crane.to_paper(x) for x in (loop.q, loop.v, loop.acceleration))
     return constraint_reactions(crane, q, dq, ddq, load_acc, wind)
 
@@ -327,24 +315,34 @@ def _closed_loop_results(
     return Results(columns=columns, summary=summary, extra=extra)
 
 
+def make_plant(scenario: Scenario) -> tuple[CraneModel, Plant]:
+    """The real crane of a scenario and its :class:`Plant` (own damping, the wind on the load)."""
+    crane = plant_crane(scenario)
+    wind = (scenario.plant or PlantSpec()).wind
+    return crane, Plant(crane.system, wind.force if wind else None)
+
+
+def make_controller(
+    scenario: Scenario, model: CraneModel, sol: InverseSolution
+) -> HybridController | None:
+    """The hybrid controller (5.2) of a closed-loop scenario on its control model, else None."""
+    if not scenario.closed_loop:
+        return None
+    solver = scenario.solver
+    options = ServoOptions(
+        order=solver.bdf_order, dt=solver.dt, tol=solver.tol, max_iter=solver.max_iter
+    )
+    return HybridController(
+        ServoSolver(model.system, options), sol.t, sol.reference, Gains(*scenario.control.gains)
+    )
+
+
 def _run_with_plant(scenario: Scenario, start: float) -> Results:
     model = CraneModel.from_parameters(scenario.crane)
     sol = solve_inverse(scenario, model)
-    crane = plant_crane(scenario)
-    spec = scenario.plant or PlantSpec()
-    wind = spec.wind
-    plant = Plant(crane.system, (lambda s: wind.force(s)[:, 0]) if wind else None)
+    crane, plant = make_plant(scenario)
     q0 = plant_start(scenario, crane, sol.reference)
-    controller = None
-    if scenario.closed_loop:
-        control = scenario.control
-        options = ServoOptions(
-            order=scenario.solver.bdf_order, dt=scenario.solver.dt, tol=scenario.solver.tol,
-            max_iter=scenario.solver.max_iter,
-        )  # fmt: skip
-        controller = HybridController(
-            ServoSolver(model.system, options), sol.t, sol.reference, Gains(*control.gains)
-        )
+    controller = make_controller(scenario, model, sol)
     try:
         loop = simulate(plant, q0, sol.t, sol.reference, sol.u, controller)
     except ClosedLoopError as exc:

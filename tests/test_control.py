@@ -136,16 +136,18 @@ def test_start_outside_joint_limits_is_named(perturbed) -> None:
         run(replay)
 
 
-def test_non_finite_control_is_named(perturbed, monkeypatch) -> None:
-    real_step = HybridController.step
+@pytest.mark.parametrize("loop", ["compiled", "reference"])
+def test_non_finite_control_is_named(crane: CraneModel, loop: str) -> None:
+    from crane_sim.control import compiled_loop, hybrid
 
-    def broken(self, n, error, rate):
-        u = real_step(self, n, error, rate)
-        return u * np.nan if n == 10 else u
-
-    monkeypatch.setattr(HybridController, "step", broken)
+    simulate = {"compiled": compiled_loop.simulate, "reference": hybrid.simulate_reference}[loop]
+    t = time_grid(0.01, duration=1.0)
+    feedforward = np.tile(np.array([[0.0], [0.0], [-98.1]]), t.size)
+    feedforward[:, 11] = np.nan  # the input held on [t_10, t_11]
+    reference = paper_path("cylindrical").reference(t)
+    q0 = crane.to_pin(np.array([0.0, 5.0, 5.0, 0.0, 0.0]))
     with pytest.raises(ClosedLoopError, match=r"non-finite control at t = 0\.1 s: M_b, F, M_w"):
-        run(perturbed)
+        simulate(Plant(crane.system), q0, t, reference, feedforward, None)
 
 
 def test_stopped_sample_has_no_input_and_the_summary_stays_finite(perturbed) -> None:
@@ -181,7 +183,7 @@ def test_controller_commands_the_stabilised_load_acceleration(crane: CraneModel)
         controller.step(n, zero, zero)
     error, rate = np.array([0.01, -0.02, 0.05]), np.array([0.003, 0.0, -0.01])
     u = controller.step(300, error, rate)
-    z = controller._buffers["z"][1]  # the model state the command belongs to, t_301
+    z = controller.buffers["z"][1]  # the model state the command belongs to, t_301
     n = crane.system.nv
     along = ServoEquations(crane.system).evaluate_along(z[:n, None], z[n : 2 * n, None], u[:, None])
     stab = gains.alpha * rate + gains.beta * error + gains.gamma * error * 0.01

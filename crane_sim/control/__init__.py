@@ -3,12 +3,13 @@
 ``mujoco_check`` (the MuJoCo cross-check of the plant) is imported on its own: mujoco is a test dependency.
 """
 
+from crane_sim.control.compiled_loop import simulate
 from crane_sim.control.hybrid import (
     ClosedLoopError,
     ClosedLoopResult,
     Gains,
     HybridController,
-    simulate,
+    simulate_reference,
 )
 from crane_sim.control.plant import Plant, PlantOptions
 from crane_sim.control.wind import WIND_KINDS, GustWind, TableWind
@@ -24,4 +25,5 @@ __all__ = [
     "PlantOptions",
     "TableWind",
     "simulate",
+    "simulate_reference",
 ]

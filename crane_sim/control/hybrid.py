@@ -6,7 +6,8 @@ The controller advances its own inverse model — the DAE (4.1) with (4.1c) repl
 
 — one step (5.1) per control period, in step with the plant; c, ċ and ∫c are the *measured* errors
 of the plant's load (actual − reference). Its u_{n+1} is held on the plant over [t_n, t_{n+1}].
-``simulate`` runs that loop (or, in open-loop mode, replays the feedforward) on a :class:`Plant`.
+``simulate_reference`` runs that loop (or, in open-loop mode, replays the feedforward) on a
+:class:`Plant` in Python; :mod:`crane_sim.control.compiled_loop` runs the same loop compiled.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from crane_sim.control.plant import Plant
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, SolverError
 from crane_sim.inverse.servo import BDF_COEFFICIENTS, ServoSolver
-from crane_sim.inverse.stepper import PreparedStep
+from crane_sim.inverse.stepper import PreparedStep, StepOutcome
 
 DIVERGENCE_LIMIT_M = 2.0
 """A load error larger than this [m] means the loop has diverged."""
@@ -50,6 +51,9 @@ class Gains:
 class HybridController:
     """The inverse model of (5.2) advanced one step per call (Pinocchio coordinate order).
 
+    :attr:`buffers` hold its state: z (current and next [q, v, u]), z_before, the BDF history
+    q_hist, v_hist and the step's ref = [γ_d, γ̈_d, s]; :attr:`integral` is ∫c dt.
+
     Args:
         solver: the servo solver of the *control model* (its BDF order, Δt and Newton settings).
         t: the control grid t_0..t_N; reference: γ_d and derivatives on it, shape (5, 3, N + 1).
@@ -63,7 +67,7 @@ class HybridController:
         opts = solver.options
         self.solver, self.t, self.reference, self.gains = solver, t, reference, gains
         z0 = eq.rest_state(reference[0][:, 0])
-        self._buffers = {
+        self.buffers = {
             "z": np.tile(z0, (2, 1)),
             "z_before": z0.copy(),
             "q_hist": np.tile(z0[: eq.n], (opts.order, 1)),
@@ -72,7 +76,7 @@ class HybridController:
         }
         self._step = PreparedStep(
             eq.stepper, BDF_COEFFICIENTS[opts.order], opts.dt, solver.newton_weights, opts.tol,
-            opts.max_iter, self._buffers,
+            opts.max_iter, self.buffers,
         )  # fmt: skip
         self._started = False
         self._n = eq.n
@@ -80,7 +84,7 @@ class HybridController:
 
     def step(self, n: int, error: np.ndarray, error_rate: np.ndarray) -> np.ndarray:
         """u_{n+1}, to hold on [t_n, t_{n+1}], from the errors c, ċ measured at t_n."""
-        b, g = self._buffers, self.gains
+        b, g = self.buffers, self.gains
         self.integral += error * self.solver.options.dt
         ref = b["ref"][0]
         ref[0:3] = self.reference[0][:, n + 1]
@@ -89,13 +93,19 @@ class HybridController:
         outcome = self._step(self._started)
         z = b["z"]
         if outcome.failed_step >= 0:
-            self.solver.raise_step_failure(
-                self.t[n : n + 2], z, b["ref"], b["q_hist"], b["v_hist"], outcome
-            )
+            self.raise_failure(n, outcome)
         b["z_before"][:] = z[0]
         z[0] = z[1]
         self._started = True
         return z[1, 2 * self._n :].copy()
+
+    def raise_failure(self, n: int, outcome: StepOutcome) -> None:
+        """Raise the SolverError (or InfeasibleMotionError) of a failed step from t_n, as
+        :meth:`ServoSolver.raise_step_failure` words it, from the state in :attr:`buffers`."""
+        b = self.buffers
+        self.solver.raise_step_failure(
+            self.t[n : n + 2], b["z"], b["ref"], b["q_hist"], b["v_hist"], outcome
+        )
 
 
 @dataclass
@@ -104,7 +114,7 @@ class ClosedLoopResult:
 
     Attributes:
         t: sample times (N,); q, v: plant state (n, N); acceleration: plant v̇ (n, N).
-        u: input held on [t_i, t_{i+1}] (3, N) (last column: the final input); u_ff: the same
+        u: input held on [t_i, t_{i+1}] (n_u, N) (last column: the final input); u_ff: the same
             samples of the feedforward alone.
         load, load_velocity: measured load position and velocity (3, N); error: load − reference.
         step_times: wall time of each controller step [s] (N − 1,) (empty in open loop).
@@ -150,7 +160,7 @@ class ClosedLoopError(CraneSimError):
         self.partial = partial
 
 
-def _check_sample(
+def sample_stop_reason(
     plant: Plant, t: float, q: np.ndarray, error: np.ndarray, closed_loop: bool
 ) -> str | None:
     """Why the run must stop at this sample, or None (divergence is checked in closed loop only)."""
@@ -174,7 +184,40 @@ def _check_sample(
     return None
 
 
-def simulate(
+def input_limits(feedforward: np.ndarray) -> np.ndarray:
+    """|u_k| beyond which the loop counts as diverged: CONTROL_DIVERGENCE_FACTOR × feedforward peak."""
+    peaks = np.abs(feedforward).max(axis=1)
+    return CONTROL_DIVERGENCE_FACTOR * np.maximum(peaks, 0.01 * peaks.max())
+
+
+def input_stop_reason(plant: Plant, t: float, u: np.ndarray, limits: np.ndarray) -> str | None:
+    """Why the input ``u`` must not be applied at time ``t`` (non-finite, diverged), or None."""
+    names = plant.system.input_names
+    if not np.all(np.isfinite(u)):
+        bad = [name for name, value in zip(names, u, strict=True) if not np.isfinite(value)]
+        return f"non-finite control at t = {t:.4g} s: {', '.join(bad)}"
+    if np.any(np.abs(u) > limits):
+        k = int(np.argmax(np.abs(u) / limits))
+        return (
+            f"control diverged at t = {t:.4g} s: {names[k]} = {u[k]:.4g} exceeds "
+            f"{CONTROL_DIVERGENCE_FACTOR:g}x the feedforward's peak "
+            f"({limits[k] / CONTROL_DIVERGENCE_FACTOR:.4g})"
+        )
+    return None
+
+
+def empty_result(t: np.ndarray, n: int, n_u: int, closed_loop: bool) -> ClosedLoopResult:
+    """A result of ``t.size`` samples to fill (n coordinates, n_u inputs)."""
+    count = t.size
+    return ClosedLoopResult(
+        t=t, q=np.zeros((n, count)), v=np.zeros((n, count)), acceleration=np.zeros((n, count)),
+        u=np.zeros((n_u, count)), u_ff=np.zeros((n_u, count)), load=np.zeros((3, count)),
+        load_velocity=np.zeros((3, count)), error=np.zeros((3, count)),
+        step_times=np.zeros(max(count - 1, 0) if closed_loop else 0), wall_time=0.0,
+    )  # fmt: skip
+
+
+def simulate_reference(
     plant: Plant,
     q0: np.ndarray,
     t: np.ndarray,
@@ -182,23 +225,19 @@ def simulate(
     feedforward: np.ndarray,
     controller: HybridController | None,
 ) -> ClosedLoopResult:
-    """Run the plant from rest at q0 over the grid ``t`` under ZOH control.
+    """Run the plant from rest at q0 over the grid ``t`` under ZOH control, in Python.
 
-    ``feedforward`` is the inverse-dynamics u on the grid (3, N); u[:, i+1] is held on
+    The reference implementation (Pinocchio plant, one Python call per RK4 stage) of
+    :func:`crane_sim.control.compiled_loop.simulate`, which runs the same loop compiled.
+    ``feedforward`` is the inverse-dynamics u on the grid (n_u, N); u[:, i+1] is held on
     [t_i, t_{i+1}]. With a controller, its u (feedforward + feedback, 5.2) is applied instead.
     Raises ClosedLoopError with the partial result when the loop cannot go on.
     """
     count, n = t.size, q0.size
     dt = t[1] - t[0]
-    result = ClosedLoopResult(
-        t=t, q=np.zeros((n, count)), v=np.zeros((n, count)), acceleration=np.zeros((n, count)),
-        u=np.zeros((3, count)), u_ff=np.zeros((3, count)), load=np.zeros((3, count)),
-        load_velocity=np.zeros((3, count)), error=np.zeros((3, count)),
-        step_times=np.zeros(max(count - 1, 0) if controller else 0), wall_time=0.0,
-    )  # fmt: skip
+    result = empty_result(t, n, feedforward.shape[0], controller is not None)
     q, v = q0.copy(), np.zeros(n)
-    peaks = np.abs(feedforward).max(axis=1)
-    input_limit = CONTROL_DIVERGENCE_FACTOR * np.maximum(peaks, 0.01 * peaks.max())
+    limits = input_limits(feedforward)
     start = time.perf_counter()
     for i in range(count):
         load, load_velocity = plant.output(q, v)
@@ -211,7 +250,7 @@ def simulate(
         )
         last = i == count - 1
         u_ff = feedforward[:, i if last else i + 1]
-        reason = _check_sample(plant, float(t[i]), q, error, controller is not None)
+        reason = sample_stop_reason(plant, float(t[i]), q, error, controller is not None)
         u = u_ff
         if reason is None and controller is not None and not last:
             tick = time.perf_counter()
@@ -222,27 +261,22 @@ def simulate(
             result.step_times[i] = time.perf_counter() - tick
         elif reason is None and controller is not None:
             u = result.u[:, i - 1]
-        if reason is None and not np.all(np.isfinite(u)):
-            bad = [name for name, value in zip(plant.system.input_names, u, strict=True)
-                   if not np.isfinite(value)]  # fmt: skip
-            reason = f"non-finite control at t = {t[i]:.4g} s: {', '.join(bad)}"
-        elif reason is None and np.any(np.abs(u) > input_limit):
-            k = int(np.argmax(np.abs(u) / input_limit))
-            reason = (
-                f"control diverged at t = {t[i]:.4g} s: {plant.system.input_names[k]} = "
-                f"{u[k]:.4g} exceeds {CONTROL_DIVERGENCE_FACTOR:g}x the feedforward's peak "
-                f"({input_limit[k] / CONTROL_DIVERGENCE_FACTOR:.4g})"
-            )
+        if reason is None:
+            reason = input_stop_reason(plant, float(t[i]), u, limits)
         if reason is not None:
-            # the stopped sample keeps its measured state and error; no input was applied there
-            result.u_ff[:, i] = u_ff
-            result.u[:, i] = np.nan
-            result.acceleration[:, i] = np.nan
             result.wall_time = time.perf_counter() - start
-            raise ClosedLoopError(reason, float(t[i]), result.truncated(i + 1, reason))
+            raise stopped_at(result, i, u_ff, reason)
         result.u[:, i], result.u_ff[:, i] = u, u_ff
         result.acceleration[:, i] = plant.acceleration(float(t[i]), q, v, u)
         if not last:
             q, v = plant.step(float(t[i]), q, v, u, dt)
     result.wall_time = time.perf_counter() - start
     return result
+
+
+def stopped_at(result: ClosedLoopResult, i: int, u_ff: np.ndarray, reason: str) -> ClosedLoopError:
+    """The error of a loop stopped at sample ``i``: it keeps its measured state and error, no input."""
+    result.u_ff[:, i] = u_ff
+    result.u[:, i] = np.nan
+    result.acceleration[:, i] = np.nan
+    return ClosedLoopError(reason, float(result.t[i]), result.truncated(i + 1, reason))

@@ -16,8 +16,9 @@ import pinocchio as pin
 
 from crane_sim.model.system import ServoSystem, mass_matrix
 
-ForceFunction = Callable[[float], np.ndarray]
-"""Time [s] -> force on the output point [N], shape (3,)."""
+ForceFunction = Callable[[np.ndarray | float], np.ndarray]
+"""Time(s) [s], scalar or (N,) -> force on the output point [N], shape (3, N) (world frame), as
+:meth:`crane_sim.control.wind.GustWind.force` and :meth:`~crane_sim.control.wind.TableWind.force`."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,7 @@ class Plant:
             jac = pin.computeFrameJacobian(
                 self._model, self._data, q, self._frame, pin.LOCAL_WORLD_ALIGNED
             )
-            tau += jac[:3].T @ self.output_force(t)
+            tau += jac[:3].T @ self.output_force(t)[:, 0]
         return tau
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -119,13 +119,14 @@ class TableWind:
         )
         object.__setattr__(self, "times", clean_times)
         object.__setattr__(self, "forces", clean_forces)
+        # as arrays once: a call then costs a binary search per time, not a pass over the table
+        object.__setattr__(self, "_times", np.asarray(clean_times, dtype=float))
+        object.__setattr__(self, "_table", np.asarray(clean_forces, dtype=float).T.copy())
 
     def force(self, t: np.ndarray | float) -> np.ndarray:
         """Force on the load [N] at time(s) ``t`` (scalar or 1-D), shape (3, N)."""
         tt = np.atleast_1d(np.asarray(t, dtype=float)).ravel()
-        times = np.asarray(self.times, dtype=float)
-        table = np.asarray(self.forces, dtype=float)
-        return np.vstack([np.interp(tt, times, table[:, k]) for k in range(3)])
+        return np.vstack([np.interp(tt, self._times, column) for column in self._table])
 
 
 Wind = GustWind | TableWind

@@ -154,6 +154,15 @@ class ServoEquations:
             "output_acceleration": output_acc[:, :, 0].T,
         }
 
+    def output_motion(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Φ(q), Φ̇ = C v and Φ̈ = C a + Ċ v at every sample (arrays (n, N) in; (3, N) each out)."""
+        position, velocity, acceleration = self.kernels.evaluate(
+            "output_motion", [q.T, v.T, a.T, self.parameters]
+        )
+        return position[:, :, 0].T, velocity[:, :, 0].T, acceleration[:, :, 0].T
+
     @cached_property
     def stepper(self) -> Stepper:
         """The compiled stepper (or the casadi-VM fallback when no C compiler exists), π bound."""
