@@ -65,7 +65,7 @@ class SymbolicKernels:
 
         from crane_sim.model.symbolic import symbolic_dynamics
 
-        twin = symbolic_dynamics(system)
+        twin = symbolic_dynamics(system, parametric=True)
         n, n_u = system.nv, len(system.input_names)
         ind, dep = list(system.independent), list(system.dependent)
         q, v, pi = twin.q, twin.v, twin.parameters

@@ -50,7 +50,8 @@ class SymbolicDynamics:
 
     Attributes:
         q, v: the coordinate and velocity symbols (nv each).
-        parameters: the parameter symbols π (see :mod:`crane_sim.model.structure`).
+        parameters: the parameter symbols π (see :mod:`crane_sim.model.structure`); the
+            expressions hold them only when built with ``parametric=True``.
         parameter_values: π of the system the twin was built from.
         structure: the structure the expressions depend on.
         mass_matrix: M(q; π), (nv × nv).
@@ -93,8 +94,12 @@ class SymbolicDynamics:
         }
 
 
-def symbolic_dynamics(system: ServoSystem) -> SymbolicDynamics:
-    """Build the casadi twin of ``system.model`` (the same pin.Model the numeric side uses)."""
+def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> SymbolicDynamics:
+    """Build the casadi twin of ``system.model`` (the same pin.Model the numeric side uses).
+
+    With ``parametric`` the expressions keep the parameter symbols π (for code that serves every
+    system of the structure); otherwise π is replaced by this system's values.
+    """
     model = system.model
     nv = model.nv
     structure = model_structure(system)
@@ -161,16 +166,21 @@ def symbolic_dynamics(system: ServoSystem) -> SymbolicDynamics:
     out_pos = positions[joint_id] + rotations[joint_id] @ ca.SX(frame.placement.translation)
     out_jac = ca.jacobian(out_pos, q)
     out_bias = ca.jtimes(out_jac @ v, q, v)
+    values = parameter_values(system)
+    damping = ca.vertcat(*(par(f"damping{k}") for k in range(nv)))
+    dynamics = [mass_matrix, bias, damping, actuation]
+    if not parametric:
+        dynamics = ca.substitute(dynamics, [pi], [ca.DM(values)])
     return SymbolicDynamics(
         q=q,
         v=v,
         parameters=pi,
-        parameter_values=parameter_values(system),
+        parameter_values=values,
         structure=structure,
-        mass_matrix=mass_matrix,
-        bias_forces=bias,
-        damping=ca.vertcat(*(par(f"damping{k}") for k in range(nv))),
-        actuation=actuation,
+        mass_matrix=dynamics[0],
+        bias_forces=dynamics[1],
+        damping=dynamics[2],
+        actuation=dynamics[3],
         output_position=out_pos,
         output_jacobian=out_jac,
         output_bias_acceleration=out_bias,
