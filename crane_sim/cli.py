@@ -19,14 +19,20 @@ import argparse
 import contextlib
 import functools
 import re
+import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from crane_sim.errors import CraneSimError, LimitViolationError, ScenarioError
-from crane_sim.io.results import RUN_FILES, OutputFolderError, check_replaceable
+from crane_sim.io.folders import (
+    MANIFEST,
+    OutputFolderError,
+    check_output_folder,
+    claim_folder,
+)
 from crane_sim.io.scenario import (
     SCENARIOS_DIR,
     SOLVER_METHODS,
@@ -38,6 +44,7 @@ from crane_sim.io.scenario import (
 
 if TYPE_CHECKING:
     from crane_sim.io.results import Results
+    from crane_sim.runner import StoppedRunError
 
 __all__ = ["SCENARIOS_DIR", "build_parser", "main", "resolve_scenario"]
 
@@ -420,48 +427,12 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
         flags = " ".join(f"--{name} {value}" for name, value in given.items())
         raise ScenarioError(f"{source}: with {flags}: {exc}") from exc
     folder = args.out if args.out is not None else Path("runs") / _folder_name(scenario.name)
-    _check_output_folder(folder)
-    writers = _writers(args)  # import figures/recording before solving: fail fast, write nothing
-
-    from tqdm import tqdm
-
-    from crane_sim.runner import StoppedRunError, run
-
-    stages = ["solve", *(name for name, _ in writers), "save"]
-    bar = tqdm(
-        total=len(stages),
-        desc="solve",
-        unit="stage",
-        delay=1.0,
-        leave=not sys.stderr.isatty(),  # a terminal: clear the bar; a log: keep its last line
-        file=sys.stderr,
-        disable=args.quiet,
-        bar_format="{desc:<10} {bar} {n_fmt}/{total_fmt} [{elapsed}]",
-    )
-    with bar:
-        start = time.perf_counter()
-        try:
-            results, failure = run(scenario), None
-        except StoppedRunError as exc:  # keep what was computed up to the failure
-            results, failure = exc.results, exc
-        solve_time = time.perf_counter() - start
-        bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
-        bar.update()
-
-        def staged(k: int, writer: Callable[[Results, Path], None]) -> Callable[..., None]:
-            def call(results: Results, staging: Path) -> None:
-                writer(results, staging)
-                bar.set_description_str(stages[k + 2], refresh=False)
-                bar.update()
-
-            return call
-
-        start = time.perf_counter()
-        results.write(folder, writers=[staged(k, w) for k, (_, w) in enumerate(writers)])
-        bar.set_description_str("done", refresh=False)
-        write_time = time.perf_counter() - start
-        bar.update()
-
+    with claim_folder(folder):  # no other crane-sim writes there until this run is written
+        check_output_folder(folder, "run")  # before solving: fail fast, write nothing
+        writers = _writers(args)  # import figures/recording before solving, too
+        results, failure, solve_time, write_time = _solve_and_write(
+            scenario, folder, writers, args.quiet
+        )
     if args.quiet:
         print(folder, file=out)
     else:
@@ -489,6 +460,56 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     return EXIT_OK
 
 
+def _solve_and_write(
+    scenario: Scenario,
+    folder: Path,
+    writers: list[tuple[str, Callable[[Results, Path], None]]],
+    quiet: bool,
+) -> tuple[Results, StoppedRunError | None, float, float]:
+    """Run the scenario and write its folder under a progress bar: results, the stop of a
+    closed loop that had to stop (or None), solve and write times."""
+    from tqdm import tqdm
+
+    from crane_sim.runner import StoppedRunError, run
+
+    stages = ["solve", *(name for name, _ in writers), "save"]
+    bar = tqdm(
+        total=len(stages),
+        desc="solve",
+        unit="stage",
+        delay=1.0,
+        leave=not sys.stderr.isatty(),  # a terminal: clear the bar; a log: keep its last line
+        file=sys.stderr,
+        disable=quiet,
+        bar_format="{desc:<10} {bar} {n_fmt}/{total_fmt} [{elapsed}]",
+    )
+    with bar:
+        start = time.perf_counter()
+        try:
+            results, failure = run(scenario), None
+        except StoppedRunError as exc:  # keep what was computed up to the failure
+            results, failure = exc.results, exc
+        solve_time = time.perf_counter() - start
+        bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
+        bar.update()
+
+        def staged(k: int, writer: Callable[[Results, Path], None]) -> Callable[..., None]:
+            def call(results: Results, staging: Path) -> None:
+                writer(results, staging)
+                bar.set_description_str(stages[k + 2], refresh=False)
+                bar.update()
+
+            return call
+
+        start = time.perf_counter()
+        results.write(folder, writers=[staged(k, w) for k, (_, w) in enumerate(writers)])
+        bar.set_description_str("done", refresh=False)
+        write_time = time.perf_counter() - start
+        bar.update()
+
+    return results, failure, solve_time, write_time
+
+
 def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
     from crane_sim.io.planned import check_plan_folder
     from crane_sim.runner import plan_scenario
@@ -497,8 +518,9 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
     folder = args.out
     if folder is None:
         folder = Path("runs") / _folder_name(f"{scenario.name}_{args.method}")
-    check_plan_folder(folder)  # before planning: fail fast, write nothing
-    outcome = plan_scenario(scenario, args.method, folder, figures=not args.no_figures)
+    with claim_folder(folder):  # no other crane-sim writes there until this plan is written
+        check_plan_folder(folder)  # before planning: fail fast, write nothing
+        outcome = plan_scenario(scenario, args.method, folder, figures=not args.no_figures)
     if args.quiet:
         print(folder, file=out)
         return EXIT_OK
@@ -539,9 +561,10 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
     source = args.source = resolve_sweep(args.sweep)
     sweep = load_sweep(source)
     folder = args.out if args.out is not None else Path("runs") / _folder_name(sweep.name)
-    check_sweep_folder(folder)  # before running: fail fast, write nothing
-    result = run_sweep(sweep, workers=args.workers, progress=not args.quiet)
-    write_sweep(result, folder, keep_runs=args.keep_runs)
+    with claim_folder(folder):  # no other crane-sim writes there until this sweep is written
+        check_sweep_folder(folder)  # before running: fail fast, write nothing
+        result = run_sweep(sweep, workers=args.workers, progress=not args.quiet)
+        write_sweep(result, folder, keep_runs=args.keep_runs)
     if args.quiet:
         print(folder, file=out)
         return EXIT_OK
@@ -569,11 +592,6 @@ def _folder_name(name: str) -> str:
     """A scenario name made safe as a single folder name."""
     safe = re.sub(r"[^\w.+-]+", "_", name.strip()).strip("._")
     return safe or "scenario"
-
-
-def _check_output_folder(folder: Path) -> None:
-    """Refuse, before solving, to let a run replace anything but an earlier run folder."""
-    check_replaceable(folder, RUN_FILES, "summary.json", "run")
 
 
 def _writers(args: argparse.Namespace) -> list[tuple[str, Callable[[Results, Path], None]]]:
@@ -627,7 +645,7 @@ def _report(
     description = f" — {scenario.description}" if scenario.description else ""
     print(f"{scenario.name}{description}", file=out)
     print(f"output folder: {folder}", file=out)
-    files = sorted(p for p in folder.rglob("*") if p.is_file())
+    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST)
     width = max((len(str(p.relative_to(folder))) for p in files), default=0)
     for path in files:
         print(
@@ -709,6 +727,26 @@ def _tolerant(stream: TextIO) -> None:
             reconfigure(errors="replace")
 
 
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """Let SIGTERM (kill, a scheduler, a container stopping) interrupt like Ctrl-C does, so a run
+    being written removes its staging folder and exits 130 instead of dying mid-write."""
+
+    def interrupt(signum: int, frame: Any) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``crane-sim`` command line with ``argv`` (default: sys.argv[1:]); the exit code."""
     _tolerant(sys.stdout)
@@ -721,7 +759,8 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version or a usage error (argparse printed it)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     try:
-        return args.handler(args, sys.stdout)
+        with _terminate_as_interrupt():
+            return args.handler(args, sys.stdout)
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except CraneSimError as exc:

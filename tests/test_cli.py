@@ -15,6 +15,7 @@ from conftest import one_error_line
 
 import crane_sim.runner
 from crane_sim.cli import main
+from crane_sim.io.folders import MANIFEST
 from crane_sim.io.results import TRAJECTORY_COLUMNS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -47,7 +48,7 @@ def test_run_writes_the_trajectory_and_summary(tmp_path: Path, capsys) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert "scenario" in summary and "solver" in summary
     assert summary["solver"]["method"] == "flat"
-    assert sorted(p.name for p in out.iterdir()) == ["summary.json", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "summary.json", "trajectory.csv"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging folder left behind
 
     report = capsys.readouterr().out

@@ -100,6 +100,7 @@ def test_the_installed_package_runs_shipped_scenarios_from_any_folder(installed,
         env,
     )
     assert {p.name for p in out.iterdir()} == {
+        ".crane-sim.json",  # the manifest of what the run wrote (crane_sim.io.folders)
         "trajectory.csv",
         "summary.json",
         "figures",

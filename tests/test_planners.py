@@ -14,6 +14,7 @@ from test_generic import gantry_system
 import crane_sim
 from crane_sim.cli import main
 from crane_sim.errors import InfeasibleMotionError
+from crane_sim.io.folders import MANIFEST
 from crane_sim.io.planned import planned_scenario
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
@@ -151,7 +152,12 @@ def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys) -> None:
     assert main(["plan", str(scenario), "--method", "profile", "--out", str(out)]) == 0
     report = capsys.readouterr().out
     assert "active limits:" in report and "check run of planned.toml (flat)" in report
-    assert sorted(p.name for p in out.iterdir()) == ["figures", "plan.json", "planned.toml"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        MANIFEST,
+        "figures",
+        "plan.json",
+        "planned.toml",
+    ]
     assert (out / "figures" / "limits.png").stat().st_size > 10_000
     plan = json.loads((out / "plan.json").read_text())
     assert set(plan) >= {"duration", "active_limits", "margins", "solver", "verification"}

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from crane_sim.errors import InfeasibleMotionError, ScenarioError
+from crane_sim.io.folders import MANIFEST
 from crane_sim.io.results import TRAJECTORY_COLUMNS
 from crane_sim.io.scenario import load_scenario, parse_scenario
 from crane_sim.runner import run
@@ -75,7 +76,7 @@ def test_hybrid_control_needs_a_dae_method() -> None:
 def test_results_write_is_all_or_nothing(tmp_path) -> None:
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
     target = results.write(tmp_path / "run")
-    assert sorted(p.name for p in target.iterdir()) == ["summary.json", "trajectory.csv"]
+    assert sorted(p.name for p in target.iterdir()) == [MANIFEST, "summary.json", "trajectory.csv"]
     assert target.stat().st_mode & 0o755 == 0o755  # an ordinary folder, not mkdtemp's 0700
 
     def broken(_results, _folder) -> None:
@@ -106,13 +107,15 @@ def test_package_entry_points_of_the_design_contract(tmp_path) -> None:
 
 
 def test_results_write_never_replaces_a_folder_that_is_not_a_run(tmp_path, monkeypatch) -> None:
-    from crane_sim.io.results import OutputFolderError
+    from crane_sim.io.folders import OutputFolderError
 
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
     keep = tmp_path / "keep"
     keep.mkdir()
     (keep / "notes.txt").write_text("mine")
-    with pytest.raises(OutputFolderError, match=r"not a crane-sim run folder \(notes\.txt\)"):
+    with pytest.raises(
+        OutputFolderError, match=r"not a crane-sim run folder \(notes\.txt; no readable"
+    ):
         results.write(keep)
     assert (keep / "notes.txt").read_text() == "mine"
     monkeypatch.chdir(keep)

@@ -20,6 +20,7 @@ from matplotlib.image import imread
 import crane_sim.runner
 from crane_sim.cli import main
 from crane_sim.errors import ScenarioError
+from crane_sim.io.folders import MANIFEST
 from crane_sim.studies.sweep import (
     CSV_NAME,
     JSON_NAME,
@@ -223,7 +224,7 @@ def test_a_diverging_case_is_reported_and_the_others_run(short_runs) -> None:
     assert cases[0]["controller_step_p99_us"] > 0
     assert cases[2]["samples"] == failed.results.t.size
     assert cases[1]["scenario"]["control"]["beta"] == 30.0
-    assert sorted(p.name for p in folder.iterdir()) == ["figures", CSV_NAME, JSON_NAME]
+    assert sorted(p.name for p in folder.iterdir()) == [MANIFEST, "figures", CSV_NAME, JSON_NAME]
     assert (folder / "figures" / "short.png").stat().st_size > 0
 
 
@@ -272,7 +273,7 @@ def test_cli_sweep_writes_the_table_and_the_figure(
     # an earlier sweep folder is replaced; --quiet prints only the folder
     assert main(["sweep", str(path), "--workers", "1", "--quiet"]) == 0
     assert capsys.readouterr().out.strip() == str(out)
-    assert sorted(p.name for p in out.iterdir()) == ["figures", CSV_NAME, JSON_NAME]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "figures", CSV_NAME, JSON_NAME]
     assert read_table(out / CSV_NAME)[0] == header
 
 

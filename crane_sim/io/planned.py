@@ -14,16 +14,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from crane_sim.io.results import check_replaceable, staged_folder
+from crane_sim.io.folders import check_output_folder, staged_folder
 from crane_sim.io.scenario import Scenario, TrajectorySpec
 from crane_sim.io.toml_write import dumps
 from crane_sim.plan.result import PlanResult
 from crane_sim.plan.splines import TimedSpline, WaypointPath
 
-__all__ = ["PLAN_FILES", "check_plan_folder", "planned_scenario", "write_plan"]
-
-PLAN_FILES = frozenset({"planned.toml", "plan.json", "figures"})
-"""What a plan folder holds; only such a folder (or an empty one) may be replaced by a new plan."""
+__all__ = ["check_plan_folder", "planned_scenario", "write_plan"]
 
 
 def _trajectory(path: Any) -> TrajectorySpec:
@@ -63,7 +60,7 @@ def planned_scenario(scenario: Scenario, result: PlanResult) -> Scenario:
 
 def check_plan_folder(folder: str | Path) -> None:
     """Refuse, before planning, to let a plan replace anything but an earlier plan folder."""
-    check_replaceable(folder, PLAN_FILES, "plan.json", "plan")
+    check_output_folder(folder, "plan")
 
 
 def write_plan(
@@ -73,8 +70,8 @@ def write_plan(
     verification: dict[str, Any] | None,
     figures: bool = True,
 ) -> Path:
-    """Write planned.toml, plan.json and figures/limits.png into ``folder``, all or nothing."""
-    check_plan_folder(folder)
+    """Write planned.toml, plan.json and figures/limits.png into ``folder``, all or nothing
+    (:func:`crane_sim.io.folders.staged_folder`: only an earlier plan folder is replaced)."""
     data = planned.to_dict()
     data.pop("source", None)
     plan = {
@@ -82,7 +79,7 @@ def write_plan(
         "planned_scenario": "planned.toml",
         "verification": verification,
     }
-    with staged_folder(folder) as staging:
+    with staged_folder(folder, "plan") as staging:
         (staging / "planned.toml").write_text(dumps(data), encoding="utf-8")
         (staging / "plan.json").write_text(json.dumps(plan, indent=2, allow_nan=False) + "\n")
         if figures:

@@ -46,7 +46,8 @@ from typing import Any
 
 from crane_sim.checks import check_keys, one_line, show
 from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.io.results import Results, check_replaceable, staged_folder
+from crane_sim.io.folders import check_output_folder, staged_folder
+from crane_sim.io.results import Results
 from crane_sim.io.scenario import (
     DERIVED_KEYS,
     SCENARIOS_DIR,
@@ -80,8 +81,6 @@ SWEEPS_DIR = SCENARIOS_DIR / "sweeps"
 """The shipped sweep files (``scenarios/sweeps/<name>.toml`` of the repository)."""
 
 CSV_NAME, JSON_NAME, CASES_DIR = "sweep.csv", "sweep.json", "cases"
-SWEEP_FILES = frozenset({CSV_NAME, JSON_NAME, "figures", CASES_DIR})
-"""What a sweep folder holds; only such a folder may be replaced by a new sweep."""
 
 SWEEP_KEYS = ("name", "description", "base", "components", "grid")
 ERROR_COMPONENTS = ("ex", "ey", "ez")
@@ -631,7 +630,7 @@ def _case_folder(case_id: str) -> str:
 
 def check_sweep_folder(folder: str | Path) -> None:
     """Refuse to let a sweep replace anything but an earlier sweep folder (OutputFolderError)."""
-    check_replaceable(folder, SWEEP_FILES, JSON_NAME, "sweep")
+    check_output_folder(folder, "sweep")
 
 
 def write_table(result: SweepResult, path: Path) -> None:
@@ -694,8 +693,7 @@ def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = Fa
         OutputFolderError: ``folder`` exists and is not a sweep folder.
     """
     target = Path(folder)
-    check_sweep_folder(target)
-    with staged_folder(target) as staging:
+    with staged_folder(target, "sweep") as staging:
         write_table(result, staging / CSV_NAME)
         write_figure(result, staging)
         if keep_runs:
