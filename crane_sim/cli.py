@@ -102,7 +102,8 @@ Solve the inverse dynamics of a scenario and write to DIR:
   figures/*.png   plots of the run (skip with --no-figures)
   recording.rrd   a Rerun recording for 3D playback (skip with --no-rerun)
 The folder is written all or nothing: a failed run leaves no folder behind, and an earlier run
-folder at DIR is replaced only when the new run succeeded."""
+folder at DIR is replaced only when the new run succeeded and only if it holds nothing but what
+that run wrote (.crane-sim.json lists it); DIR is checked before solving."""
 
 VALIDATE_DESCRIPTION = """\
 Load and validate a scenario without running it: every key and value, the load path (start and
