@@ -31,6 +31,7 @@ from crane_sim.io.scenario import (
     parse_scenario,
 )
 from crane_sim.model.parameters import CraneParameters
+from crane_sim.plan.limits import Limits
 from crane_sim.studies.sweep import load_sweep
 
 GUST = (
@@ -87,7 +88,8 @@ def test_extreme_values_are_refused_with_their_range(tmp_path: Path, capsys, tex
 
 
 def _numeric_keys() -> list[str]:
-    """Every numeric field of the scenario's dataclasses as a dotted key."""
+    """Every numeric field of the scenario's dataclasses as a dotted key (``table.name.*`` for a
+    table of names such as [limits.inputs])."""
     tables = {
         "crane": CraneParameters,
         "trajectory": TrajectorySpec,
@@ -96,22 +98,25 @@ def _numeric_keys() -> list[str]:
         "plant": PlantSpec,
         "plant.wind": GustWind,
         "plant.wind ": TableWind,
+        "limits": Limits,
     }
     keys = []
     for table, cls in tables.items():
         hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
-            if any(kind in str(hints[f.name]) for kind in ("float", "int")):
-                keys.append(f"{table.strip()}.{f.name}")
+            hint = str(hints[f.name])
+            if any(kind in hint for kind in ("float", "int")):
+                star = ".*" if "Mapping" in hint else ""
+                keys.append(f"{table.strip()}.{f.name}{star}")
     return keys
 
 
 def test_every_numeric_key_has_a_range() -> None:
     keys = _numeric_keys()
-    assert {"crane.winch_radius", "control.gamma", "plant.wind.forces"} <= set(keys)
-    left_to_others = {"solver.max_iter"}  # bounded with the C stepper's int (issue 13)
-    missing = [key for key in keys if bounds_of(key) is None and key not in left_to_others]
-    assert missing == []
+    assert {"crane.winch_radius", "control.gamma", "plant.wind.forces", "limits.inputs.*"} <= set(
+        keys
+    )
+    assert [key for key in keys if bounds_of(key.replace("*", "M_b")) is None] == []
     assert bounds_of("plant.wind.times[7]") is BOUNDS["plant.wind.times"]
 
 

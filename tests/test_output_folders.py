@@ -30,6 +30,7 @@ from crane_sim.io.folders import (
     claim_folder,
     staged_folder,
 )
+from crane_sim.io.results import TRAJECTORY_COLUMNS, Results
 from crane_sim.studies.sweep import check_sweep_folder
 
 FAST = ["run", "maneuver2_line", "--method", "flat", "--no-rerun", "--no-figures", "-q"]
@@ -107,6 +108,18 @@ def test_a_folder_without_a_manifest_is_refused(tmp_path: Path) -> None:
     (legacy / MANIFEST).write_text("not json")
     with pytest.raises(OutputFolderError, match="no readable"):
         check_output_folder(legacy, "run")
+
+
+def test_a_file_added_while_the_run_writes_is_not_deleted(earlier: Path) -> None:
+    results = Results(columns={c: [0.0, 1.0] for c in TRAJECTORY_COLUMNS}, summary={})
+
+    def meanwhile(_results: Results, _staging: Path) -> None:
+        (earlier / "notes.txt").write_text("written during the run")
+
+    with pytest.raises(OutputFolderError, match=r"did not write there \(notes\.txt\)"):
+        results.write(earlier, writers=[meanwhile])
+    assert (earlier / "notes.txt").read_text() == "written during the run"
+    assert hidden_siblings(earlier) == []
 
 
 # --------------------------------------------------------------------------------------------------

@@ -372,6 +372,8 @@ def staged_folder(folder: str | Path, kind: str) -> Iterator[Path]:
             entries = _entries(staging)
             manifest = {"kind": kind, "entries": entries}
             (staging / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", "utf-8")
+            if os.path.isdir(target):  # again: the user may have added a file while we wrote
+                _check_replaceable(target, kind, f"output folder {_shown(folder)}")
             _swap(staging, target)
         except BaseException as exc:
             shutil.rmtree(staging, ignore_errors=True)
