@@ -127,18 +127,27 @@ meet (a bound below what holding the load at rest needs, a target out of reach) 
 the limit."""
 
 SWEEP_DESCRIPTION = """\
-Run a base scenario once per combination of a grid of scenario keys and write to DIR:
-  sweep.csv       one row per case: the grid values, status ("ok" or "failed at t = ... s: ..."),
-                  max |e| and final e per axis [m], max |e|, peak |M_b| [N·m], peak |F| [N],
-                  M_w min/max [N·m] (inputs applied to the plant), wall time [s]
-  sweep.json      the sweep definition, the same table, controller step times, each case's scenario
-  figures/<name>.png  the load errors of all cases overlaid (failed cases up to their failure)
-  cases/<case id>/    with --keep-runs: each case's trajectory.csv and summary.json
+Run a base scenario once per case of a sweep file on Dask and write to DIR:
+  sweep.csv       one row per case: the grid and sampled values, status ("ok" or "failed at
+                  t = ... s: ..."), max |e| per axis and of the norm, final e [m], peak |M_b|
+                  [N·m], peak |F| [N], M_w min/max [N·m] (inputs applied to the plant), limit
+                  uses, then the timings (the only columns that differ between two runs)
+  sweep.json      the sweep definition and the statistics of the report
+  figures/<name>.png                sweeps of up to 20 cases: the load errors overlaid
+  figures/<name>_distributions.png  Monte Carlo / larger sweeps: CDF per figure of merit
+  worst_case.toml the worst case (a failed one first, else the largest max |e|), runnable
+  cases/<case>/   with --keep-runs: each case's trajectory.csv and summary.json
 A sweep file holds name, description, base = "<scenario.toml>" (relative to the sweep file),
-optionally components = ["ex"] (the error panels of the figure) and a [grid] table of dotted
-scenario keys with lists of values, e.g. "control.beta" = [10, 30]; the cases are the product of
-the lists. Every case is validated before the first runs. A failing case (diverged loop, Newton)
-does not stop the sweep; the exit code is 0 when the sweep ran, whatever its cases did."""
+optionally components = ["ex"] (the error panels of the overlay figure), a [grid] table of dotted
+scenario keys with lists of values (the cases are the product of the lists) and/or a [sample]
+table (count, seed, "dotted.key" = { dist = "uniform", low, high } or { dist = "normal", mean,
+std[, low, high] }; lists for vector keys): every grid point runs with every sample.
+Every case is validated before the first runs; sweeps above %(max_cases)s cases are refused
+unless --max-cases allows them. Each finished case is kept in DIR.partial/ as it finishes: a
+killed or interrupted sweep (Ctrl-C) keeps them, and --resume runs only the missing ones. A
+failing case (diverged loop, Newton) does not stop the sweep, nor does a case that kills its
+worker (it is retried on another worker, then reported as failed); the exit code is 0 when the
+sweep ran, whatever its cases did."""
 
 
 def _positive_seconds(text: str) -> float:
@@ -245,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     import os
 
-    def worker_count(text: str) -> int:
+    def at_least_one(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
@@ -254,14 +263,26 @@ def build_parser() -> argparse.ArgumentParser:
             raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
         return value
 
+    def scheduler_address(text: str) -> str:
+        if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?", text):
+            raise argparse.ArgumentTypeError(
+                f"must be a Dask scheduler address such as tcp://127.0.0.1:8786, got {text!r}"
+            )
+        return text
+
+    from crane_sim.studies.cases import MAX_CASES
+
     sweep = commands.add_parser(
         "sweep",
-        help="run a scenario for every combination of a grid of parameters (gain studies)",
-        description=SWEEP_DESCRIPTION,
+        help="run a scenario over a grid of parameters and/or a Monte Carlo sample, on Dask",
+        description=SWEEP_DESCRIPTION % {"max_cases": f"{MAX_CASES:,}"},
         epilog=(
             "examples:\n"
             "  crane-sim sweep scenarios/sweeps/gain_study_fig7.toml\n"
-            "  crane-sim sweep gain_study_fig10 --workers 2 --out runs/fig10 --keep-runs"
+            "  crane-sim sweep montecarlo_perturbed --workers 2\n"
+            "  crane-sim sweep montecarlo_perturbed --resume      # after Ctrl-C or a kill\n"
+            "  dask scheduler & dask worker tcp://127.0.0.1:8786 --nthreads 1 &\n"
+            "  crane-sim sweep gain_study_fig10 --scheduler tcp://127.0.0.1:8786 --out runs/fig10"
         ),
         formatter_class=formatter,
     )
@@ -275,15 +296,33 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="DIR",
         type=Path,
         help="output folder (default: runs/<sweep name>); an existing sweep folder there is "
-        "replaced, any other existing content is refused",
+        "replaced when the sweep has finished, any other existing content is refused",
     )
-    sweep.add_argument(
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument(
         "--workers",
         metavar="N",
-        type=worker_count,
-        default=os.cpu_count() or 1,
-        help="worker processes running the cases in parallel (default: the number of CPUs, "
-        f"here {os.cpu_count() or 1}); 1 runs them one after the other in this process",
+        type=at_least_one,
+        help="worker processes of the embedded Dask LocalCluster (default: the number of CPUs, "
+        f"here {os.cpu_count() or 1})",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        type=scheduler_address,
+        help="run on the Dask cluster of this scheduler instead (started with 'dask scheduler' "
+        "and 'dask worker ADDRESS --nthreads 1', the same crane_sim installed on every worker)",
+    )
+    sweep.add_argument(
+        "--resume",
+        action="store_true",
+        help="complete an interrupted sweep: run only the cases missing in DIR.partial/",
+    )
+    sweep.add_argument(
+        "--max-cases",
+        metavar="N",
+        type=at_least_one,
+        help=f"allow sweeps of up to N cases (default limit: {MAX_CASES:,})",
     )
     sweep.add_argument(
         "--keep-runs",
@@ -294,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet",
         "-q",
         action="store_true",
-        help="no progress bar and no table: print only the output folder",
+        help="no progress bar and no report: print only the output folder",
     )
     sweep.set_defaults(handler=_cmd_sweep)
 
@@ -550,32 +589,55 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
-    from crane_sim.studies.sweep import (
+    from crane_sim.studies import (
+        SweepInterrupted,
         check_sweep_folder,
-        format_table,
+        format_report,
         load_sweep,
         resolve_sweep,
         run_sweep,
-        write_sweep,
     )
 
     source = args.source = resolve_sweep(args.sweep)
-    sweep = load_sweep(source)
+    sweep = load_sweep(source, max_cases=args.max_cases)
     folder = args.out if args.out is not None else Path("runs") / _folder_name(sweep.name)
-    with claim_folder(folder):  # no other crane-sim writes there until this sweep is written
-        check_sweep_folder(folder)  # before running: fail fast, write nothing
-        result = run_sweep(sweep, workers=args.workers, progress=not args.quiet)
-        write_sweep(result, folder, keep_runs=args.keep_runs)
+    check_sweep_folder(folder)  # before running: fail fast, write nothing
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    try:
+        result = run_sweep(
+            sweep,
+            folder,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            keep_runs=args.keep_runs,
+            progress=not args.quiet,
+            max_cases=args.max_cases,
+            say=say,
+        )
+    except SweepInterrupted as exc:
+        print(
+            f"interrupted: {exc.finished} of {exc.total} cases finished, kept in {exc.kept}; "
+            f"run the same command with --resume to complete the sweep",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     if args.quiet:
         print(folder, file=out)
         return EXIT_OK
     description = f" — {sweep.description}" if sweep.description else ""
     print(f"{sweep.name}{description}", file=out)
-    print(format_table(result), file=out)
-    failed = len(result.failed)
+    print(format_report(result), file=out)
+    ran = len(result.cases) - result.resumed
+    resumed = f", {result.resumed} finished earlier" if result.resumed else ""
+    workers = f" with {result.workers} worker{'s' if result.workers != 1 else ''}"
     print(
-        f"{len(result.cases)} cases ({failed} failed) in {result.wall_time:.2f} s with "
-        f"{result.workers} worker{'s' if result.workers != 1 else ''}",
+        f"{len(result.cases)} cases ({len(result.failed)} failed{resumed}): {ran} ran in "
+        f"{result.wall_time:.2f} s{workers if ran else ''}",
         file=out,
     )
     print(f"output folder: {folder}", file=out)

@@ -1,8 +1,6 @@
-"""Parameter sweeps (crane_sim.studies.sweep, ``crane-sim sweep``): cases, validation, parallel runs, output.
+"""Sweep files, cases, samples, the report and the part store (crane_sim.studies), without a cluster.
 
-Most tests use a short variant of the perturbed scenario (12 s maneuver 1, τ0 = 4 s, load 0.5 m high,
-unmodelled trolley and winch damping): with the paper's 20 s it takes ~1 s per case. (A 6 s / 2 s
-variant does not work: with that damping the loop fails for β = 10 and 30 alike.)
+The runs on Dask (embedded LocalCluster and a separately started cluster) are in test_sweep_dask.py.
 """
 
 from __future__ import annotations
@@ -10,38 +8,41 @@ from __future__ import annotations
 import csv
 import json
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import one_error_line
-from matplotlib.image import imread
 
 import crane_sim.runner
 from crane_sim.cli import main
 from crane_sim.errors import ScenarioError
-from crane_sim.io.folders import MANIFEST
-from crane_sim.studies.sweep import (
-    CSV_NAME,
-    JSON_NAME,
-    TIMING_COLUMN,
-    Sweep,
-    load_sweep,
-    run_sweep,
-    write_sweep,
-)
+from crane_sim.io.results import OutputFolderError
+from crane_sim.io.scenario import load_scenario
+from crane_sim.io.toml_writer import dump_toml, scenario_toml
+from crane_sim.studies import MAX_CASES, Sweep, load_sweep
+from crane_sim.studies.cases import case_scenario, check_size, iter_cases
+from crane_sim.studies.report import failure_counts, format_percentiles, merit_stats, merits
+from crane_sim.studies.spec import parse_sweep
+from crane_sim.studies.store import PART_CSV, PartStore
+from crane_sim.studies.sweep import sweep_columns
+from crane_sim.studies.worker import failure_reason
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIOS = REPO / "scenarios"
 SWEEPS = SCENARIOS / "sweeps"
 
 
-def short_base(folder: Path, *, control_extra: str = "") -> Path:
-    """The perturbed scenario with a 12 s maneuver (τ0 = 4 s), as ``folder / "base.toml"``."""
+def tiny_base(folder: Path, *, control_extra: str = "") -> Path:
+    """The perturbed scenario shortened to 12 s (τ0 = 4 s) at Δt = 0.04: 300 steps, ok for β = 10
+    and 30; β = 3000 fails within the first second."""
     text = (SCENARIOS / "perturbed_offset_damping.toml").read_text(encoding="utf-8")
     for old, new in (
         ("duration = 20.0", "duration = 12.0"),
         ("accel_time = 5.0", "accel_time = 4.0"),
+        ("dt = 0.01", "dt = 0.04"),
         ('"../models/crane.urdf"', json.dumps(str(REPO / "models" / "crane.urdf"))),
         ("beta = 10.0", f"beta = 10.0\n{control_extra}"),
     ):
@@ -52,78 +53,124 @@ def short_base(folder: Path, *, control_extra: str = "") -> Path:
     return path
 
 
-def sweep_file(folder: Path, body: str, name: str = "short", **base_options: str) -> Path:
-    """A sweep file over :func:`short_base` in ``folder``; ``body`` holds its other keys / [grid]."""
+def sweep_file(folder: Path, body: str, name: str = "tiny", **base_options: str) -> Path:
+    """A sweep file over :func:`tiny_base` in ``folder``; ``body`` holds its other keys / tables."""
     folder.mkdir(parents=True, exist_ok=True)
-    short_base(folder, **base_options)
+    tiny_base(folder, **base_options)
     path = folder / f"{name}.toml"
     path.write_text(f'base = "base.toml"\n{body}', encoding="utf-8")
     return path
 
 
-def read_table(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        return list(reader.fieldnames or []), list(reader)
-
-
-def parsed(cell: str) -> float | str:
-    try:
-        return float(cell)
-    except ValueError:
-        return cell
+SAMPLE = """
+[sample]
+count = 5
+seed = 7
+"plant.trolley_damping" = { dist = "uniform", low = 0.0, high = 150.0 }
+"plant.initial_offset" = { dist = "normal", mean = [0.0, 0.0, 0.5], std = [0.002, 0.002, 0.1] }
+"""
 
 
 # --------------------------------------------------------------------------------------------------
-# the sweep file
+# the sweep file and its cases
 # --------------------------------------------------------------------------------------------------
 
 
 def test_cases_are_the_grid_product_in_file_order(tmp_path: Path) -> None:
     grid = '[grid]\n"control.beta" = [10, 30]\n"plant.trolley_damping" = [0, 75.5]\n'
     sweep = load_sweep(sweep_file(tmp_path, grid))
-    assert sweep.name == "short" and sweep.description == ""
+    assert sweep.name == "tiny" and sweep.description == ""
     assert sweep.grid == (("control.beta", (10, 30)), ("plant.trolley_damping", (0, 75.5)))
-    cases = sweep.cases()
+    cases = list(iter_cases(sweep))
     assert len(sweep) == len(cases) == 4
-    assert [case_id for case_id, _ in cases] == [
+    assert [c.case_id for c in cases] == [
         "control.beta=10,plant.trolley_damping=0",
         "control.beta=10,plant.trolley_damping=75.5",
         "control.beta=30,plant.trolley_damping=0",
         "control.beta=30,plant.trolley_damping=75.5",
     ]
-    for (_, scenario), (beta, damping) in zip(
+    for case, (beta, damping) in zip(
         cases, [(10, 0), (10, 75.5), (30, 0), (30, 75.5)], strict=True
     ):
+        scenario = case_scenario(sweep, case)
         alpha = math.sqrt(8 * beta)  # α and γ follow β (the base file leaves them out)
         assert scenario.control.gains == pytest.approx((alpha, beta, alpha * beta / 32), rel=1e-15)
         assert scenario.plant.trolley_damping == damping
         assert scenario.plant.winch_damping == 15.0  # the rest is the base scenario's
         assert scenario.plant.initial_offset == (0.0, 0.0, 0.5)
         assert scenario.trajectory.duration == 12.0
-    # unquoted dotted keys (nested TOML tables) are the same grid
     nested = "[grid]\ncontrol.beta = [10, 30]\nplant.trolley_damping = [0, 75.5]\n"
-    again = load_sweep(sweep_file(tmp_path / "nested", nested))
-    assert [c for c, _ in again.cases()] == [c for c, _ in cases]
+    again = load_sweep(sweep_file(tmp_path / "nested", nested))  # unquoted dotted keys: same grid
+    assert [c.case_id for c in iter_cases(again)] == [c.case_id for c in cases]
 
 
 def test_gains_given_in_the_base_file_are_kept(tmp_path: Path) -> None:
     path = sweep_file(tmp_path, '[grid]\n"control.beta" = [10, 40]\n', control_extra="alpha = 4.0")
-    for _, scenario in load_sweep(path).cases():
-        beta = scenario.control.beta
-        assert scenario.control.gains == pytest.approx((4.0, beta, 4.0 * beta / 32), rel=1e-15)
+    sweep = load_sweep(path)
+    for case in iter_cases(sweep):
+        control = case_scenario(sweep, case).control
+        assert control.gains == pytest.approx((4.0, control.beta, 4.0 * control.beta / 32))
 
 
-def test_shipped_gain_studies() -> None:
+def test_shipped_sweeps() -> None:
     fig7 = load_sweep(SWEEPS / "gain_study_fig7.toml")
     assert fig7.base.name == "perturbed_offset_damping"
     assert fig7.grid == (("control.beta", (5, 10, 20, 30, 50, 100)),)
-    assert fig7.components == ("ex", "ey", "ez")
     fig10 = load_sweep(SWEEPS / "gain_study_fig10.toml")
-    assert fig10.base.name == "wind_gust"
-    assert [s.control.beta for _, s in fig10.cases()] == [10, 20, 30, 50, 100]
+    assert [case_scenario(fig10, c).control.beta for c in iter_cases(fig10)] == [
+        10,
+        20,
+        30,
+        50,
+        100,
+    ]
     assert fig10.components == ("ex",)
-    assert all(s.closed_loop for _, s in [*fig7.cases(), *fig10.cases()])
+    mc = load_sweep(SWEEPS / "montecarlo_perturbed.toml")
+    assert len(mc) == 200 and mc.grid == () and mc.sample.seed == 7
+    cases = list(iter_cases(mc))
+    assert cases[17].case_id == "sample=17"
+    damping = np.array([c.values["plant.trolley_damping"] for c in cases])
+    offsets = np.array([c.values["plant.initial_offset"] for c in cases])
+    assert damping.min() >= 0.0 and damping.max() < 150.0 and damping.std() > 30  # uniform 0-150
+    assert offsets.mean(axis=0) == pytest.approx([0, 0, 0.5], abs=0.02)
+    assert offsets.std(axis=0) == pytest.approx([0.005, 0.005, 0.1], rel=0.2)
+    assert case_scenario(mc, cases[17]).plant.initial_offset == tuple(offsets[17])
+
+
+def test_same_seed_same_sample_other_seed_other_sample(tmp_path: Path) -> None:
+    def drawn(body: str) -> list[dict]:
+        sweep = load_sweep(sweep_file(tmp_path / str(abs(hash(body))), body))
+        return [case.values for case in iter_cases(sweep)]
+
+    first, again = drawn(SAMPLE), drawn(SAMPLE)
+    assert first == again  # identical, bit for bit
+    other = drawn(SAMPLE.replace("seed = 7", "seed = 8"))
+    assert all(
+        a["plant.trolley_damping"] != b["plant.trolley_damping"]
+        for a, b in zip(first, other, strict=True)
+    )
+    assert all(
+        a["plant.initial_offset"] != b["plant.initial_offset"]
+        for a, b in zip(first, other, strict=True)
+    )
+    # another key added: the values of the others stay (each key has its own stream)
+    extra = SAMPLE + '"plant.winch_damping" = { dist = "uniform", low = 0.0, high = 30.0 }\n'
+    more = drawn(extra)
+    assert [v["plant.trolley_damping"] for v in more] == [v["plant.trolley_damping"] for v in first]
+    # a grid point times the samples: every grid point sees the same samples
+    both = drawn('[grid]\n"control.beta" = [10, 30]\n' + SAMPLE)
+    assert len(both) == 10 and both[:5] == [{"control.beta": 10, **v} for v in first]
+    assert both[5:] == [{"control.beta": 30, **v} for v in first]
+
+
+def test_truncated_normal_stays_inside_its_bounds(tmp_path: Path) -> None:
+    body = SAMPLE.replace("count = 5", "count = 400") + (
+        '"plant.winch_damping" = { dist = "normal", mean = 2.0, std = 5.0, low = 0.0 }\n'
+    )
+    sweep = load_sweep(sweep_file(tmp_path, body), max_cases=400)
+    values = np.array([c.values["plant.winch_damping"] for c in iter_cases(sweep)])
+    assert values.min() >= 0.0 and values.max() > 8.0  # truncated below, the upper tail kept
+    assert values.mean() > 2.0 + 0.5  # the cut lower tail moves the mean up (here ~4.8)
 
 
 @pytest.mark.parametrize(
@@ -139,6 +186,37 @@ def test_shipped_gain_studies() -> None:
         ('components = ["ew"]\n[grid]\n"control.beta" = [10]\n', "components: 'ew'"),
         ('grd = 1\n[grid]\n"control.beta" = [10]\n', "unknown key grd"),
         ("", "[grid] is missing"),
+        ('[grid]\n"crane.urdf" = ["/etc/passwd"]\n', "case crane.urdf=/etc/passwd: crane.urdf"),
+        ("[sample]\nseed = 1\n", "sample.count is missing"),
+        ('[sample]\ncount = 2\nseed = 1\n"plant.x" = 1\n', '[sample] "plant.x" must be a table'),
+        (
+            '[sample]\ncount = 2\nseed = 1\n"plant.trolley_damping" = { dist = "beta" }\n',
+            '"plant.trolley_damping".dist must be one of "uniform", "normal"',
+        ),
+        (
+            '[sample]\ncount = 2\nseed = 1\n"plant.trolley_damping" = { dist = "uniform", low = 1 }\n',
+            'with dist = "uniform" needs high',
+        ),
+        (
+            '[sample]\ncount = 2\nseed = 1\n"plant.trolley_damping" = '
+            '{ dist = "uniform", low = 2, high = 1 }\n',
+            "low must be < high",
+        ),
+        (
+            '[sample]\ncount = 2\nseed = 1\n"plant.initial_offset" = '
+            '{ dist = "normal", mean = [0, 0], std = [1, 1, 1] }\n',
+            "std has 3 entries, the other parameters of the key 2",
+        ),
+        (
+            '[sample]\ncount = 2\nseed = 1\n"plant.trolley_damping" = '
+            '{ dist = "normal", mean = 0, std = 50 }\n',
+            "plant.trolley_damping must be >= 0",  # a negative draw: bound the distribution
+        ),
+        (
+            '[grid]\n"control.beta" = [10]\n[sample]\ncount = 2\nseed = 1\n'
+            '"control.beta" = { dist = "uniform", low = 1, high = 2 }\n',
+            "control.beta is both in [grid] and in [sample]",
+        ),
     ],
 )
 def test_bad_sweep_fails_before_anything_runs_naming_the_key(
@@ -155,135 +233,131 @@ def test_bad_sweep_fails_before_anything_runs_naming_the_key(
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 2
     assert expected in one_error_line(capsys.readouterr().err)
-    assert not out.exists()
+    assert not out.exists() and not (tmp_path / "out.partial").exists()
+
+
+def test_a_huge_grid_is_refused_before_any_case_is_built(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    values = ", ".join(str(10 + k) for k in range(1000))
+    body = f'[grid]\n"control.beta" = [{values}]\n"plant.trolley_damping" = [{values}]\n'
+    path = sweep_file(tmp_path, body)
+    monkeypatch.setattr(
+        "crane_sim.studies.cases.case_scenario", lambda *a: pytest.fail("a case was built")
+    )
+    start = time.perf_counter()
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert time.perf_counter() - start < 5.0  # was 7.5 min and 6.4 GB
+    line = one_error_line(capsys.readouterr().err)
+    assert "1,000,000 cases" in line and f"limit of {MAX_CASES:,}" in line
+    assert "--max-cases 1000000" in line
+    sweep = parse_sweep(__import__("tomllib").loads(path.read_text()), path)
+    assert check_size(sweep, max_cases=1_000_000) == 1_000_000  # allowed when asked for
 
 
 def test_a_sweep_built_in_python_is_validated_before_it_runs(tmp_path: Path, monkeypatch) -> None:
+    from crane_sim.studies import run_sweep
+
     monkeypatch.setattr(crane_sim.runner, "run", lambda s: pytest.fail("a case ran"))
     base = load_sweep(sweep_file(tmp_path, '[grid]\n"control.beta" = [10]\n')).base
     sweep = Sweep(name="py", base=base, grid={"control.beta": [10], "control.bta": [1]})
     with pytest.raises(ScenarioError, match=r"case control.beta=10,control.bta=1: unknown key"):
-        run_sweep(sweep, workers=2)
+        run_sweep(sweep, workers=1)
 
 
 # --------------------------------------------------------------------------------------------------
-# running: one and two workers, a diverging case
+# the report, the worst case, the part store
 # --------------------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def short_runs(tmp_path_factory):
-    """The short sweep β = 10, 30, 3000 run with one and with two workers, both written."""
-    folder = tmp_path_factory.mktemp("sweep")
-    sweep = load_sweep(sweep_file(folder, '[grid]\n"control.beta" = [10, 30, 3000]\n'))
-    runs = {}
-    for workers in (1, 2):
-        result = run_sweep(sweep, workers=workers, progress=False)
-        runs[workers] = (result, write_sweep(result, folder / f"w{workers}"))
-    return runs
+def _rows(sweep: Sweep, statuses: list[str], max_e: list[float]) -> list[dict[str, str]]:
+    rows = []
+    for case, status, e in zip(iter_cases(sweep), statuses, max_e, strict=True):
+        row = dict.fromkeys(sweep_columns(sweep), "")
+        row.update(case=case.case_id, status=status, max_abs_e_m=repr(e), max_abs_ex_m=repr(e))
+        rows.append(row)
+    return rows
 
 
-def test_one_and_two_workers_give_the_same_table(short_runs) -> None:
-    (one, folder1), (two, folder2) = short_runs[1], short_runs[2]
-    assert (one.workers, two.workers) == (1, 2)
-    header1, rows1 = read_table(folder1 / CSV_NAME)
-    header2, rows2 = read_table(folder2 / CSV_NAME)
-    assert header1 == header2 == one.columns()
-    assert header1[:4] == ["case", "control.beta", "status", "failure_time_s"]
-    assert header1[-1] == TIMING_COLUMN
-    assert [r["case"] for r in rows1] == [f"control.beta={b}" for b in (10, 30, 3000)]
-    assert len(rows1) == len(rows2) == 3
-    for row1, row2 in zip(rows1, rows2, strict=True):
-        assert float(row1[TIMING_COLUMN]) > 0 and float(row2[TIMING_COLUMN]) > 0
-        for column in header1[:-1]:
-            assert parsed(row1[column]) == parsed(row2[column]), column  # exactly
-    doc1 = json.loads((folder1 / JSON_NAME).read_text())
-    doc2 = json.loads((folder2 / JSON_NAME).read_text())
-    assert doc1["sweep"] == doc2["sweep"]
-    assert doc1["sweep"]["grid"] == {"control.beta": [10, 30, 3000]}
-    assert [c["status"] for c in doc1["cases"]] == [c["status"] for c in doc2["cases"]]
+def test_percentiles_and_failure_reasons(tmp_path: Path) -> None:
+    body = SAMPLE.replace("count = 5", "count = 104")
+    sweep = load_sweep(sweep_file(tmp_path, body))
+    errors = [k / 1000.0 for k in range(1, 101)] + [5.0, 0.001, 0.002, 9.0]  # metres
+    statuses = ["ok"] * 100 + [
+        "failed at t = 0.03 s: control diverged at t = 0.03 s: F = 5.6e+04 exceeds 1000x the "
+        "feedforward's peak (43.46)",
+        "failed at t = 6.3 s: controller: Newton failed at t = 6.3 s (no convergence in 25)",
+        "failed at t = 0.5 s: control diverged at t = 0.5 s: M_b = -1e+06 exceeds 1000x ...",
+        "failed: worker died: every worker process that ran this case died (KilledWorker)",
+    ]
+    rows = _rows(sweep, statuses, errors)
+    stats = merit_stats(rows, merits(rows)[0])  # max |ex| in mm over the 100 ok cases: 1 ... 100
+    assert stats.count == 100
+    assert stats.percentiles == pytest.approx(np.percentile(np.arange(1, 101), [50, 95, 99]))
+    assert stats.percentiles == pytest.approx((50.5, 95.05, 99.01))
+    assert stats.maximum == pytest.approx(100.0) and stats.worst_case == "sample=99"
+    counts = [(f.reason, f.count, f.first_case) for f in failure_counts(rows)]
+    assert counts == [
+        ("control diverged", 2, "sample=100"),
+        ("controller", 1, "sample=101"),
+        ("worker died", 1, "sample=103"),
+    ]
+    table = format_percentiles(rows)
+    assert "max |ex|" in table and "50.5" in table and "95.05" in table and "99.01" in table
+    assert failure_reason("ok") == "ok" and failure_reason("failed: x at t = 2 s") == "x"
 
 
-def test_a_diverging_case_is_reported_and_the_others_run(short_runs) -> None:
-    result, folder = short_runs[2]
-    statuses = [case.status for case in result.cases]
-    assert statuses[:2] == ["ok", "ok"]
-    failed = result.cases[2]
-    assert failed.case_id == "control.beta=3000" and result.failed == [failed]
-    assert failed.status.startswith("failed at t = ") and "t =" in failed.status
-    assert 0 < failed.failure_time < 1.0
-    assert failed.results is not None and 1 < failed.results.t.size < 100  # partial samples kept
-    _, rows = read_table(folder / CSV_NAME)
-    assert rows[2]["status"] == failed.status
-    assert float(rows[2]["failure_time_s"]) == failed.failure_time
-    assert rows[0]["failure_time_s"] == ""
-    assert float(rows[0]["max_abs_ez_m"]) == pytest.approx(0.5)  # the initial offset
-    for column in ("peak_abs_M_b_Nm", "peak_abs_F_N", "M_w_min_Nm", "M_w_max_Nm", "max_abs_e_m"):
-        assert all(math.isfinite(float(row[column])) for row in rows)
-    cases = json.loads((folder / JSON_NAME).read_text())["cases"]
-    assert cases[0]["controller_step_p99_us"] > 0
-    assert cases[2]["samples"] == failed.results.t.size
-    assert cases[1]["scenario"]["control"]["beta"] == 30.0
-    assert sorted(p.name for p in folder.iterdir()) == [MANIFEST, "figures", CSV_NAME, JSON_NAME]
-    assert (folder / "figures" / "short.png").stat().st_size > 0
+def test_the_worst_case_toml_is_the_case_scenario(tmp_path: Path) -> None:
+    from crane_sim.studies.sweep import CaseResult, SweepResult, worst_scenario
+
+    sweep = load_sweep(sweep_file(tmp_path, SAMPLE))
+    rows = _rows(sweep, ["ok"] * 5, [0.1, 0.4, 0.2, 0.3, 0.05])
+    cases = [
+        CaseResult(c.index, c.case_id, c.values, r, None)
+        for c, r in zip(iter_cases(sweep), rows, strict=True)
+    ]
+    result = SweepResult(sweep=sweep, cases=cases, workers=1, wall_time=1.0)
+    case, scenario = worst_scenario(result)
+    assert case.case_id == "sample=1"  # the largest max |e|
+    path = tmp_path / "worst.toml"
+    path.write_text(scenario_toml(scenario), encoding="utf-8")
+    assert replace(load_scenario(path), source=None) == replace(scenario, source=None)
+    rows[3]["status"] = "failed at t = 1 s: loop diverged at t = 1 s"  # a failure is worse
+    assert worst_scenario(result)[0].case_id == "sample=3"
 
 
-def test_larger_gains_leave_smaller_final_height_error(short_runs) -> None:
-    """Paper Fig. 7: the bigger the gains, the closer the perturbed motion to the reference."""
-    result, _ = short_runs[1]
-    final = [abs(case.figures()["final_ez_m"]) for case in result.cases[:2]]
-    assert final[1] < 0.7 * final[0]
-    fig7 = load_sweep(SWEEPS / "gain_study_fig7.toml")  # the shipped study, 20 s, β = 5, 10, 30
-    study = run_sweep(replace(fig7, grid=(("control.beta", (5, 10, 30)),)), workers=2)
-    assert [case.status for case in study.cases] == ["ok"] * 3
-    final_ez = [abs(case.figures()["final_ez_m"]) for case in study.cases]
-    assert final_ez[0] > final_ez[1] > final_ez[2]
-    assert final_ez[1] == pytest.approx(0.168, abs=0.01)  # β = 10 leaves ~0.17 m (DESIGN.md)
-
-
-# --------------------------------------------------------------------------------------------------
-# the command line
-# --------------------------------------------------------------------------------------------------
-
-
-def test_cli_sweep_writes_the_table_and_the_figure(
-    tmp_path: Path, monkeypatch, capsys, short_runs
-) -> None:
-    path = sweep_file(
-        tmp_path / "in", 'components = ["ex"]\n[grid]\n"control.beta" = [10, 3000]\n', name="two"
+@pytest.mark.parametrize("name", ["perturbed_offset_damping", "wind_gust", "maneuver2_line"])
+def test_scenario_toml_loads_back_as_the_same_scenario(tmp_path: Path, name: str) -> None:
+    scenario = load_scenario(SCENARIOS / f"{name}.toml")
+    path = tmp_path / "again.toml"
+    path.write_text(scenario_toml(scenario, "a comment\nover two lines"), encoding="utf-8")
+    assert path.read_text().startswith("# a comment\n# over two lines\n")
+    assert replace(load_scenario(path), source=None) == replace(scenario, source=None)
+    assert dump_toml({"a": {"b c": [1.5, float("inf")], "d": {"e": None}}}) == (
+        '[a]\n"b c" = [1.5, inf]\n\n[a.d]'
     )
-    monkeypatch.chdir(tmp_path)
-    assert main(["sweep", str(path), "--workers", "2", "--keep-runs"]) == 0  # failed cases: 0
-    out = Path("runs") / "two"
-    report = capsys.readouterr().out
-    for text in ("max|ex|", "final ez", "[mm]", "control.beta=10", "failed at t = ", str(out)):
-        assert text in report
-    assert "2 cases (1 failed)" in report and "2 workers" in report
-    header, rows = read_table(out / CSV_NAME)
-    assert [row["case"] for row in rows] == ["control.beta=10", "control.beta=3000"]
-    assert rows[0]["status"] == "ok" and rows[1]["status"].startswith("failed at t = ")
-    figure = out / "figures" / "two.png"
-    assert figure.stat().st_size > 0
-    three_panels = imread(short_runs[1][1] / "figures" / "short.png")
-    assert imread(figure).shape[0] < three_panels.shape[0] / 2  # components = ["ex"]: one panel
-    for case in ("control.beta=10", "control.beta=3000"):
-        assert (out / "cases" / case / "trajectory.csv").is_file()
-        assert (out / "cases" / case / "summary.json").is_file()
-    assert sorted(p.name for p in Path("runs").iterdir()) == ["two"]  # no staging folder left
-    # an earlier sweep folder is replaced; --quiet prints only the folder
-    assert main(["sweep", str(path), "--workers", "1", "--quiet"]) == 0
-    assert capsys.readouterr().out.strip() == str(out)
-    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "figures", CSV_NAME, JSON_NAME]
-    assert read_table(out / CSV_NAME)[0] == header
 
 
-def test_cli_sweep_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path, capsys) -> None:
-    path = sweep_file(tmp_path, '[grid]\n"control.beta" = [10]\n')
-    out = tmp_path / "mine"
-    out.mkdir()
-    (out / "notes.txt").write_text("keep me")
-    assert main(["sweep", str(path), "--out", str(out)]) == 2
-    assert "notes.txt" in one_error_line(capsys.readouterr().err)
-    assert [p.name for p in out.iterdir()] == ["notes.txt"]
-    assert main(["sweep", "no_such_sweep"]) == 2
-    assert "shipped: gain_study_fig10, gain_study_fig7" in one_error_line(capsys.readouterr().err)
+def test_part_store_keeps_whole_rows_and_refuses_to_mix_sweeps(tmp_path: Path) -> None:
+    sweep = load_sweep(sweep_file(tmp_path, SAMPLE))
+    columns = sweep_columns(sweep)
+    folder = tmp_path / "out.partial"
+    store = PartStore.open(folder, sweep, columns, resume=False)
+    rows = _rows(sweep, ["ok"] * 5, [0.1, 0.2, 0.3, 0.4, 0.5])
+    for row in rows[:3]:
+        store.append(row)
+    store.close()
+    with (folder / PART_CSV).open("a") as fh:  # a kill in the middle of the fourth row
+        fh.write("sample=3,1.5,0.0")
+    with pytest.raises(OutputFolderError, match="holds 3 finished cases of this sweep"):
+        PartStore.open(folder, sweep, columns, resume=False)
+    again = PartStore.open(folder, sweep, columns, resume=True)
+    assert sorted(again.rows) == ["sample=0", "sample=1", "sample=2"] and again.resumed == 3
+    assert again.rows["sample=1"]["max_abs_e_m"] == "0.2"
+    again.append(rows[3])
+    again.close()
+    with (folder / PART_CSV).open(newline="") as fh:
+        assert [r["case"] for r in csv.DictReader(fh)] == [f"sample={k}" for k in range(4)]
+    other = load_sweep(sweep_file(tmp_path / "other", SAMPLE.replace("seed = 7", "seed = 9")))
+    with pytest.raises(OutputFolderError, match="another sweep"):
+        PartStore.open(folder, other, columns, resume=True)

@@ -1,24 +1,37 @@
-"""Studies: many runs of one base scenario, a grid of dotted scenario keys, one CSV row per case.
+"""Studies: many runs of one base scenario on Dask — grids, Monte Carlo samples, their statistics.
 
-Gain studies (Figs. 7 and 10) and robustness sweeps; ``crane-sim sweep`` is its command line.
+- :mod:`.spec`: the sweep file (base, [grid], [sample]) -> :class:`Sweep`; :func:`load_sweep`
+- :mod:`.sample`: the [sample] distributions, drawn reproducibly from the seed
+- :mod:`.cases`: grid points × samples, counted before any is built, each validated
+- :mod:`.worker`: one case on a worker, a failure as a result
+- :mod:`.engine`: the Dask cluster (embedded LocalCluster or the user's scheduler)
+- :mod:`.store`: each finished case on disk as it finishes; resume
+- :mod:`.report`, :mod:`.figures`: percentiles, failures by reason, the worst case, the CDFs
+- :mod:`.sweep`: :func:`run_sweep` and :func:`write_sweep`, what ``crane-sim sweep`` calls
 """
 
+from crane_sim.studies.cases import MAX_CASES
+from crane_sim.studies.engine import ClusterError
+from crane_sim.studies.spec import Sweep, load_sweep, resolve_sweep
 from crane_sim.studies.sweep import (
     CaseResult,
-    Sweep,
+    SweepInterrupted,
     SweepResult,
-    format_table,
-    load_sweep,
-    resolve_sweep,
+    check_sweep_folder,
+    format_report,
     run_sweep,
     write_sweep,
 )
 
 __all__ = [
+    "MAX_CASES",
     "CaseResult",
+    "ClusterError",
     "Sweep",
+    "SweepInterrupted",
     "SweepResult",
-    "format_table",
+    "check_sweep_folder",
+    "format_report",
     "load_sweep",
     "resolve_sweep",
     "run_sweep",

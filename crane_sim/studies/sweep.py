@@ -1,489 +1,234 @@
-"""Parameter sweeps over a base scenario: gain studies like the paper's Figs. 7 and 10, and beyond.
+"""Run a sweep and write its folder: the public entry of crane_sim.studies.
 
-A sweep file (TOML) names a base scenario and a grid of dotted scenario keys::
+:func:`run_sweep` validates every case, runs the missing ones on Dask (an embedded LocalCluster or
+the user's scheduler), keeps each finished case on disk as it finishes (:mod:`.store`), and, with an
+output folder, writes it all or nothing at the end::
 
-    name = "gain_study_fig7"                      # default: the file's stem
-    description = "..."                           # default: ""
-    base = "../perturbed_offset_damping.toml"     # relative to the sweep file
-    components = ["ex", "ey", "ez"]               # optional: error panels of the figure
-    [grid]
-    "control.beta" = [5, 10, 20, 30, 50, 100]
-    "plant.trolley_damping" = [0.0, 75.0]         # any key of the scenario schema
+    DIR/
+      sweep.csv                     a row per case (columns below), in case order
+      sweep.json                    the sweep definition, the columns, the statistics of the report
+      figures/<name>.png            sweeps of up to OVERLAY_MAX_CASES cases: load errors overlaid
+      figures/<name>_distributions.png  Monte Carlo or larger sweeps: CDF per figure of merit
+      worst_case.toml               the worst case as a runnable scenario
+      cases/<case>/                 with keep_runs: each case's trajectory.csv and summary.json
 
-The cases are the Cartesian product of the grid in file order (the last key varies fastest). Each
-case is the base scenario's :meth:`~crane_sim.io.scenario.Scenario.to_dict` with the grid keys
-replaced, parsed again by :func:`~crane_sim.io.scenario.parse_scenario`: every value is validated with
-the usual messages, and :func:`load_sweep` checks all cases before anything runs. Keys the base file
-leaves to their defaults and that derive from other keys (``control.alpha`` = sqrt(8 β),
-``control.gamma`` = α β / 32) are derived again in every case, so sweeping β keeps the paper's
-critically damped gains.
-
-:func:`run_sweep` runs the cases in local worker processes ("spawn" context: every worker imports
-casadi and loads the compiled stepper itself), a case that fails (loop diverged, Newton, infeasible
-motion) is a result like the others, and the results come back ordered by case, whatever the
-number of workers. :func:`write_sweep` writes ``sweep.csv`` (one row of key figures per case),
-``sweep.json`` (the sweep definition and the table) and ``figures/<name>.png`` (the load errors of
-all cases overlaid, failed cases up to their failure), all or nothing.
+sweep.csv's columns: ``case``, the grid keys, the sampled keys (a vector key as ``key[0]``,
+``key[1]``, ...), ``status`` ("ok" / "failed at t = ... s: ..."), ``failure_time_s``, the
+figures of merit of :data:`~crane_sim.studies.worker.FIGURE_COLUMNS`, ``samples``, then the timings
+(controller step p50 / p99 in µs, the case's wall time): every column but the timings is the same,
+bit for bit, however and wherever the sweep ran.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
-import itertools
 import json
-import math
-import multiprocessing
-import os
-import re
+import sys
+import tempfile
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from crane_sim.checks import check_keys, one_line, show
-from crane_sim.errors import CraneSimError, ScenarioError
-from crane_sim.io.folders import check_output_folder, staged_folder
+from crane_sim.checks import one_line
+from crane_sim.errors import CraneSimError
+from crane_sim.io.folders import check_output_folder, claim_folder, staged_folder
 from crane_sim.io.results import Results
-from crane_sim.io.scenario import (
-    DERIVED_KEYS,
-    SCENARIOS_DIR,
-    Scenario,
-    check_dotted_key,
-    check_name_and_description,
-    derived_keys,
-    load_scenario,
-    override_scenario,
-    parse_scenario,
-    read_toml,
-    resolve_shipped,
+from crane_sim.io.scenario import Scenario
+from crane_sim.studies.cases import Case, case_scenario, iter_cases, validate_cases
+from crane_sim.studies.engine import ClusterError, dask_cluster, run_cases
+from crane_sim.studies.report import (
+    Row,
+    format_failures,
+    format_percentiles,
+    report_document,
+    worst_row,
 )
+from crane_sim.studies.spec import Sweep, format_value, jsonable
+from crane_sim.studies.store import CASES_DIR, PartStore, case_folder_name, partial_folder
+from crane_sim.studies.worker import FIGURE_COLUMNS, CaseOutcome, CaseTask
 
 __all__ = [
     "CSV_NAME",
     "JSON_NAME",
-    "SWEEPS_DIR",
+    "OVERLAY_MAX_CASES",
+    "TIMING_COLUMNS",
+    "WORST_CASE_NAME",
     "CaseResult",
-    "Sweep",
+    "SweepInterrupted",
     "SweepResult",
     "check_sweep_folder",
-    "format_table",
-    "load_sweep",
-    "resolve_sweep",
+    "format_report",
     "run_sweep",
     "write_sweep",
 ]
 
-SWEEPS_DIR = SCENARIOS_DIR / "sweeps"
-"""The shipped sweep files (``scenarios/sweeps/<name>.toml`` of the repository)."""
-
-CSV_NAME, JSON_NAME, CASES_DIR = "sweep.csv", "sweep.json", "cases"
-
-SWEEP_KEYS = ("name", "description", "base", "components", "grid")
-ERROR_COMPONENTS = ("ex", "ey", "ez")
-
-FIGURE_COLUMNS = (
-    "max_abs_ex_m",
-    "max_abs_ey_m",
-    "max_abs_ez_m",
-    "final_ex_m",
-    "final_ey_m",
-    "final_ez_m",
-    "max_abs_e_m",
-    "peak_abs_M_b_Nm",
-    "peak_abs_F_N",
-    "M_w_min_Nm",
-    "M_w_max_Nm",
-)
-"""Key figures of a case after its id, grid values, status and failure time (SI units)."""
-TIMING_COLUMN = "wall_time_s"
-"""The last column of sweep.csv, and the only one that differs between two runs of a sweep."""
+CSV_NAME, JSON_NAME, WORST_CASE_NAME = "sweep.csv", "sweep.json", "worst_case.toml"
+TIMING_COLUMNS = ("controller_step_p50_us", "controller_step_p99_us", "wall_time_s")
+"""The last columns of sweep.csv, and the only ones that differ between two runs of a sweep."""
+OVERLAY_MAX_CASES = 20
+"""Sweeps of at most this many cases keep every run for the overlay figure of the load errors
+(the paper's Figs. 7 and 10) and print a row per case; larger ones print percentiles only."""
 
 _GREEK = {"control.beta": "β", "control.alpha": "α", "control.gamma": "γ"}
 
 
-# --------------------------------------------------------------------------------------------------
-# the sweep
-# --------------------------------------------------------------------------------------------------
-
-
-def _format_value(value: Any) -> str:
-    """A grid value as it appears in case ids and labels: 10.0 -> "10", 0.25 -> "0.25"."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
-        return str(int(value))
-    if isinstance(value, int | float):
-        return repr(value)
-    if isinstance(value, str):
-        return value
-    return json.dumps(_jsonable(value), separators=(",", ":"), ensure_ascii=False)
-
-
-def _jsonable(obj: Any) -> Any:
-    """Tuples to lists, non-finite floats to None, paths to strings (recursively)."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
-def _normalise_grid(grid: Any) -> tuple[tuple[str, tuple[Any, ...]], ...]:
-    items = grid.items() if isinstance(grid, Mapping) else grid
-    try:
-        pairs = [(key, values) for key, values in items]
-    except (TypeError, ValueError):
-        raise ScenarioError(
-            f"grid must be a table of dotted scenario keys and lists of values, got {show(grid)}"
-        ) from None
-    if not pairs:
-        raise ScenarioError('grid is empty: give at least one key, e.g. "control.beta" = [10, 30]')
-    clean: list[tuple[str, tuple[Any, ...]]] = []
-    seen: set[str] = set()
-    for key, values in pairs:
-        try:
-            check_dotted_key(key)
-        except ScenarioError as exc:
-            raise ScenarioError(f"[grid] key {exc}") from None
-        if key in seen:
-            raise ScenarioError(f'[grid] key "{key}" is given twice')
-        seen.add(key)
-        if isinstance(values, str | bytes | Mapping) or not isinstance(values, Sequence):
-            raise ScenarioError(
-                f'[grid] "{key}" must be a list of values, e.g. "{key}" = [10, 30]; '
-                f"got {show(values)}"
-            )
-        if not values:
-            raise ScenarioError(f'[grid] "{key}" is an empty list: give at least one value')
-        labels = [_format_value(v) for v in values]
-        twice = sorted({label for label in labels if labels.count(label) > 1})
-        if twice:
-            raise ScenarioError(f'[grid] "{key}" lists {", ".join(twice)} more than once')
-        clean.append((key, tuple(values)))
-    return tuple(clean)
-
-
-@dataclass(frozen=True)
-class Sweep:
-    """A base scenario and a grid of dotted scenario keys; the cases are the grid's product.
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) stopped the sweep; the finished cases are kept for ``--resume``.
 
     Attributes:
-        name: the sweep's name (output folder ``runs/<name>``, figure ``figures/<name>.png``).
-        description: one line saying what the sweep reproduces.
-        base: the scenario every case starts from.
-        grid: ((dotted key, values), ...) in order; the last key varies fastest.
-        components: error columns drawn in the figure, one panel each (``("ex",)`` for Fig. 10).
-        derived: scenario keys re-derived in every case rather than copied from ``base``
-            (default: control.alpha / control.gamma where they equal α = sqrt(8 β), γ = α β / 32;
-            :func:`load_sweep` takes them from what the base file leaves out).
-        source: the sweep file, or None when built in Python.
+        finished, total: cases finished (earlier runs included) and in the sweep.
+        kept: the folder that keeps them, or None (no output folder).
     """
 
-    name: str
-    base: Scenario
-    grid: tuple[tuple[str, tuple[Any, ...]], ...]
-    description: str = ""
-    components: tuple[str, ...] = ERROR_COMPONENTS
-    derived: tuple[str, ...] | None = None
-    source: Path | None = None
-
-    def __post_init__(self) -> None:
-        check_name_and_description(self.name, self.description)
-        if not isinstance(self.base, Scenario):
-            raise ScenarioError(f"base must be a Scenario, got {show(self.base)}")
-        object.__setattr__(self, "grid", _normalise_grid(self.grid))
-        components = self.components
-        if isinstance(components, str) or not isinstance(components, Sequence) or not components:
-            raise ScenarioError(
-                f"components must be a non-empty list of {', '.join(ERROR_COMPONENTS)}, "
-                f"got {show(components)}"
-            )
-        for item in components:
-            if item not in ERROR_COMPONENTS:
-                raise ScenarioError(
-                    f"components: {show(item)} is not allowed; allowed: "
-                    f"{', '.join(ERROR_COMPONENTS)}"
-                )
-        if len(set(components)) != len(components):
-            raise ScenarioError(f"components lists a column twice: {show(list(components))}")
-        object.__setattr__(self, "components", tuple(components))
-        derived = derived_keys(self.base) if self.derived is None else tuple(self.derived)
-        object.__setattr__(self, "derived", derived)
-        if self.source is not None:
-            object.__setattr__(self, "source", Path(self.source))
-
-    @property
-    def keys(self) -> tuple[str, ...]:
-        """The grid's dotted keys, in order."""
-        return tuple(key for key, _ in self.grid)
-
-    def __len__(self) -> int:
-        return math.prod(len(values) for _, values in self.grid)
-
-    def case_values(self) -> list[tuple[str, tuple[Any, ...]]]:
-        """(case id, grid values) per case, in order; ids like ``control.beta=10``."""
-        out = []
-        for values in itertools.product(*(values for _, values in self.grid)):
-            case_id = ",".join(
-                f"{key}={_format_value(v)}" for key, v in zip(self.keys, values, strict=True)
-            )
-            out.append((case_id, values))
-        return out
-
-    def cases(self) -> list[tuple[str, Scenario]]:
-        """(case id, validated scenario) per case, in order.
-
-        Raises:
-            ScenarioError: a grid key or value is not allowed; the message names the case and the
-                key (``case control.bta=5: unknown key control.bta ...``).
-        """
-        out = []
-        for case_id, values in self.case_values():
-            try:
-                chosen = dict(zip(self.keys, values, strict=True))
-                scenario = override_scenario(self.base, chosen, self.derived)
-            except ScenarioError as exc:
-                raise ScenarioError(f"case {case_id}: {one_line(str(exc))}") from exc
-            out.append((case_id, scenario))
-        return out
-
-    def to_dict(self) -> dict[str, Any]:
-        """The sweep definition as plain JSON (the base scenario as its own dict)."""
-        return {
-            "name": self.name,
-            "description": self.description,
-            "source": None if self.source is None else str(self.source),
-            "base": self.base.to_dict(),
-            "grid": {key: _jsonable(list(values)) for key, values in self.grid},
-            "components": list(self.components),
-            "derived": list(self.derived or ()),
-        }
-
-
-def _flatten_grid(table: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    """``{"control": {"beta": [...]}}`` (unquoted dotted TOML keys) -> ``[("control.beta", [...])]``."""
-    out: list[tuple[str, Any]] = []
-    for key, value in table.items():
-        dotted = f"{prefix}.{key}" if prefix else str(key)
-        if isinstance(value, Mapping):
-            out.extend(_flatten_grid(value, dotted))
-        else:
-            out.append((dotted, value))
-    return out
-
-
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and validate a sweep file, its base scenario and every case.
-
-    Raises:
-        ScenarioError: file missing or malformed, an unknown or bad key, a base scenario that is
-            not valid, a grid key or value that a case rejects; the message starts with the file.
-    """
-    path = Path(path).expanduser()
-    data = read_toml(path, "sweep")
-    try:
-        check_keys(data, "", SWEEP_KEYS)
-        raw_base = data.get("base")
-        if raw_base is None:
-            raise ScenarioError(
-                'base is missing: the scenario file to sweep over, e.g. base = "../wind_gust.toml"'
-            )
-        if not isinstance(raw_base, str) or not raw_base.strip():
-            raise ScenarioError(f"base must be a path string, got {show(raw_base)}")
-        base_path = Path(raw_base).expanduser()
-        if not base_path.is_absolute():
-            base_path = path.resolve().parent / base_path
-        try:
-            base = load_scenario(base_path)
-        except ScenarioError as exc:
-            raise ScenarioError(f"base = {raw_base!r}: {exc}") from exc
-        grid = data.get("grid")
-        if grid is None:
-            raise ScenarioError('[grid] is missing: e.g. [grid] "control.beta" = [10, 30]')
-        if not isinstance(grid, Mapping):
-            raise ScenarioError(f"grid must be a table ([grid]), got {show(grid)}")
-        sweep = Sweep(
-            name=data.get("name", path.stem),
-            description=data.get("description", ""),
-            base=base,
-            grid=tuple(_flatten_grid(grid)),
-            components=data.get("components", ERROR_COMPONENTS),
-            derived=_derived_in_file(base),
-            source=path.resolve(),
-        )
-        sweep.cases()  # every case validated before anything runs
-    except ScenarioError as exc:
-        raise ScenarioError(f"{path}: {exc}") from exc
-    return sweep
-
-
-def _derived_in_file(base: Scenario) -> tuple[str, ...]:
-    """The derived keys (control.alpha, control.gamma) that the base scenario file leaves out."""
-    if base.control is None or base.source is None:
-        return ()
-    control = read_toml(base.source, "scenario").get("control") or {}
-    return tuple(key for key in DERIVED_KEYS if key.split(".", 1)[1] not in control)
-
-
-def resolve_sweep(spec: str | Path) -> Path:
-    """The sweep file for ``spec``: an existing path, else a shipped sweep of that name.
-
-    Raises:
-        ScenarioError: neither a file nor a shipped sweep; the message lists the shipped ones.
-    """
-    return resolve_shipped(spec, SWEEPS_DIR, "sweep")
-
-
-# --------------------------------------------------------------------------------------------------
-# running
-# --------------------------------------------------------------------------------------------------
+    def __init__(self, finished: int, total: int, kept: Path | None) -> None:
+        super().__init__(f"interrupted: {finished} of {total} cases finished")
+        self.finished, self.total, self.kept = finished, total, kept
 
 
 @dataclass
 class CaseResult:
-    """One case of a sweep.
+    """One case of a finished sweep.
 
     Attributes:
-        index: position in :meth:`Sweep.cases`.
-        case_id: e.g. ``control.beta=10``.
-        values: the grid values of the case.
-        scenario: the case's scenario.
-        status: "ok", or "failed at t = 0.16 s: <message>" (or "failed: <message>" without a time).
-        failure_time: time [s] the case stopped at, or None.
-        results: the run's results (partial for a stopped loop; None if nothing was computed).
-        wall_time: seconds the case took in its worker (parsing included).
+        index, case_id, values: the case (see :class:`~crane_sim.studies.cases.Case`).
+        row: its sweep.csv row, as written (cells as strings).
+        results: the run's results when kept (sweeps up to OVERLAY_MAX_CASES, keep_runs), else None.
     """
 
     index: int
     case_id: str
-    values: tuple[Any, ...]
-    scenario: Scenario
-    status: str
-    failure_time: float | None
+    values: dict[str, Any]
+    row: Row
     results: Results | None
-    wall_time: float
+
+    @property
+    def status(self) -> str:
+        return self.row["status"]
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
 
-    def figures(self) -> dict[str, float | None]:
-        """The key figures of FIGURE_COLUMNS (None where the run has no such figure)."""
-        out: dict[str, float | None] = dict.fromkeys(FIGURE_COLUMNS)
-        if self.results is None:
-            return out
-        summary = self.results.summary
-        loop = summary.get("closed_loop")
-        if loop is not None:
-            for axis in "xyz":
-                out[f"max_abs_e{axis}_m"] = loop["max_abs_error_m"][axis]
-                out[f"final_e{axis}_m"] = loop["final_error_m"][axis]
-            out["max_abs_e_m"] = loop["max_error_norm_m"]
-        inputs = summary.get("inputs", {})
-        for column, name in (
-            ("peak_abs_M_b_Nm", "peak_abs_M_b"),
-            ("peak_abs_F_N", "peak_abs_F"),
-            ("M_w_min_Nm", "M_w_min"),
-            ("M_w_max_Nm", "M_w_max"),
-        ):
-            out[column] = inputs.get(name)
-        return out
+    @property
+    def failure_time(self) -> float | None:
+        cell = self.row["failure_time_s"]
+        return float(cell) if cell else None
 
     @property
-    def controller_step_us(self) -> dict[str, float] | None:
-        """p50 and p99 of the controller step [µs] (closed loop only; a timing, so not in the CSV)."""
-        if self.results is None:
-            return None
-        return self.results.summary.get("closed_loop", {}).get("controller_step_us")
+    def wall_time(self) -> float:
+        return float(self.row["wall_time_s"])
+
+    def figures(self) -> dict[str, float | str | None]:
+        """FIGURE_COLUMNS -> value (floats; ``limit_use`` as its JSON text; None where empty)."""
+        out: dict[str, float | str | None] = {}
+        for column in FIGURE_COLUMNS:
+            cell = self.row[column]
+            out[column] = None if cell == "" else (cell if column == "limit_use" else float(cell))
+        return out
 
 
 @dataclass
 class SweepResult:
-    """All cases of a sweep, ordered by case index."""
+    """All cases of a sweep, in case order.
+
+    Attributes:
+        sweep: the sweep.
+        cases: one per case.
+        workers: worker threads of the cluster (0 when nothing had to run).
+        wall_time: seconds of this run (not of an earlier one that was resumed).
+        resumed: cases an earlier, interrupted run had finished.
+        dashboard: the Dask dashboard's URL, or None.
+    """
 
     sweep: Sweep
     cases: list[CaseResult]
     workers: int
     wall_time: float
+    resumed: int = 0
+    dashboard: str | None = None
 
     @property
     def failed(self) -> list[CaseResult]:
         return [case for case in self.cases if not case.ok]
 
+    @property
+    def rows(self) -> list[Row]:
+        return [case.row for case in self.cases]
+
     def columns(self) -> list[str]:
-        """sweep.csv's header: case, the grid keys, status, failure_time_s, figures, wall time."""
-        return [
-            "case",
-            *self.sweep.keys,
-            "status",
-            "failure_time_s",
-            *FIGURE_COLUMNS,
-            TIMING_COLUMN,
-        ]
+        return sweep_columns(self.sweep)
 
-    def rows(self) -> list[dict[str, Any]]:
-        """One dict per case with the keys of :meth:`columns`."""
-        rows = []
+    def groups(self) -> dict[str, list[Row]]:
+        """Rows by grid point (label like ``β = 10``) when the sweep has both grid and sample."""
+        if self.sweep.sample is None or not self.sweep.grid:
+            return {"all cases": self.rows}
+        groups: dict[str, list[Row]] = {}
         for case in self.cases:
-            row: dict[str, Any] = {"case": case.case_id}
-            row.update(zip(self.sweep.keys, case.values, strict=True))
-            row["status"] = case.status
-            row["failure_time_s"] = case.failure_time
-            row.update(case.figures())
-            row[TIMING_COLUMN] = case.wall_time
-            rows.append(row)
-        return rows
+            label = ", ".join(
+                f"{_GREEK.get(k, k)} = {format_value(case.values[k])}" for k in self.sweep.grid_keys
+            )
+            groups.setdefault(label, []).append(case.row)
+        return groups
 
 
-def _failure(exc: CraneSimError) -> tuple[str, float | None]:
-    when = getattr(exc, "time", None)
-    message = one_line(str(exc))
-    if when is None:
-        return f"failed: {message}", None
-    return f"failed at t = {when:.4g} s: {message}", float(when)
+def sample_columns(sweep: Sweep) -> list[str]:
+    """The sampled keys as columns: ``key``, or ``key[0]``, ``key[1]``, ... for a vector key."""
+    if sweep.sample is None:
+        return []
+    out: list[str] = []
+    for dist in sweep.sample.distributions:
+        out += [dist.key] if dist.size is None else [f"{dist.key}[{i}]" for i in range(dist.size)]
+    return out
 
 
-def _run_case(
-    task: tuple[int, dict[str, Any], str, str | None],
-) -> tuple[int, str, float | None, Results | None, float]:
-    """Run one case (in a worker process): parse its dict, run it, keep what was computed."""
-    from crane_sim.runner import StoppedRunError, run
-
-    index, data, base_dir, source = task
-    start = time.perf_counter()
-    scenario = parse_scenario(
-        data, Path(base_dir), data["name"], source=None if source is None else Path(source)
-    )
-    results: Results | None = None
-    failure_time: float | None = None
-    status = "ok"
-    try:
-        results = run(scenario)
-    except StoppedRunError as exc:  # the samples up to the failure are a result too
-        results = exc.results
-        status, failure_time = _failure(exc)
-    except CraneSimError as exc:  # Newton, infeasible motion, ...: this case failed, not the sweep
-        status, failure_time = _failure(exc)
-    if results is not None:  # only the columns and summary travel back
-        results = Results(columns=results.columns, summary=results.summary)
-    return index, status, failure_time, results, time.perf_counter() - start
+def sweep_columns(sweep: Sweep) -> list[str]:
+    """sweep.csv's header."""
+    return [
+        "case",
+        *sweep.grid_keys,
+        *sample_columns(sweep),
+        "status",
+        "failure_time_s",
+        *FIGURE_COLUMNS,
+        "samples",
+        *TIMING_COLUMNS,
+    ]
 
 
-def _progress_bar(total: int, desc: str, progress: bool) -> Any:
-    import sys
+def _row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
+    row: dict[str, Any] = {"case": case.case_id}
+    row.update((key, case.values[key]) for key in sweep.grid_keys)
+    if sweep.sample is not None:
+        for dist in sweep.sample.distributions:
+            value = case.values[dist.key]
+            if dist.size is None:
+                row[dist.key] = value
+            else:
+                row.update((f"{dist.key}[{i}]", v) for i, v in enumerate(value))
+    row["status"] = outcome.status
+    row["failure_time_s"] = outcome.failure_time
+    row.update(outcome.figures)
+    row["samples"] = outcome.samples
+    step = outcome.controller_step_us or {}
+    row["controller_step_p50_us"] = step.get("p50")
+    row["controller_step_p99_us"] = step.get("p99")
+    row["wall_time_s"] = outcome.wall_time
+    return row
 
+
+def check_sweep_folder(folder: str | Path) -> None:
+    """Refuse to let a sweep replace anything but an earlier sweep folder (OutputFolderError)."""
+    check_output_folder(folder, "sweep")
+
+
+def _progress_bar(total: int, initial: int, desc: str, progress: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(
         total=total,
+        initial=initial,
         desc=desc,
         unit="case",
         leave=not sys.stderr.isatty(),
@@ -493,105 +238,161 @@ def _progress_bar(total: int, desc: str, progress: bool) -> Any:
     )
 
 
-def run_sweep(sweep: Sweep, workers: int = 1, progress: bool = False) -> SweepResult:
-    """Run every case of ``sweep``; failed cases are results (status "failed at t = ...").
+def _tasks(sweep: Sweep, cases: Sequence[Case], keep: bool) -> Iterator[CaseTask]:
+    for case in cases:
+        yield CaseTask(case.index, case.case_id, case_scenario(sweep, case), keep)
+
+
+def _complete(folder: Path | None, sweep: Sweep) -> bool:
+    """True when ``folder`` already holds this sweep, finished (``--resume`` has nothing to do)."""
+    if folder is None or not (folder / JSON_NAME).is_file():
+        return False
+    with contextlib.suppress(OSError, ValueError):
+        document = json.loads((folder / JSON_NAME).read_text(encoding="utf-8"))
+        return document.get("fingerprint") == sweep.fingerprint()
+    return False
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path | None = None,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    keep_runs: bool = False,
+    progress: bool = False,
+    max_cases: int | None = None,
+    say: Callable[[str], None] | None = None,
+) -> SweepResult:
+    """Run every case of ``sweep`` on Dask; failed cases are results ("failed at t = ...").
 
     Args:
         sweep: the sweep; all its cases are validated before the first one runs.
-        workers: number of worker processes (at most one per case); 1 runs the cases in this
-            process, one after the other. The results are the same whatever the number.
-        progress: show a tqdm progress bar over the cases on stderr.
+        out: the output folder, written at the end (all or nothing); its cases are kept in
+            ``out.partial/`` while the sweep runs. None: nothing written.
+        workers: processes of the embedded LocalCluster (default: the number of CPUs).
+        scheduler: ``tcp://host:port`` of a running Dask scheduler to use instead.
+        resume: continue the interrupted sweep kept in ``out.partial/`` (only missing cases run).
+        keep_runs: also write each case's trajectory.csv and summary.json to ``out/cases/``.
+        progress: show a tqdm progress bar on stderr.
+        max_cases: refuse sweeps of more cases (default :data:`~crane_sim.studies.cases.MAX_CASES`).
+        say: receives one-line notes (the dashboard's address, what is resumed).
 
     Raises:
-        ScenarioError: a case's scenario is not valid (nothing has run).
-        CraneSimError: a worker process died (the message says which cases were running).
+        ScenarioError: too many cases or a case's scenario is not valid (nothing has run).
+        OutputFolderError: ``out`` is not a sweep folder, or ``out.partial`` holds an interrupted
+            sweep and ``resume`` is not set.
+        ClusterError: the cluster cannot be used or went away (finished cases are kept).
+        SweepInterrupted: Ctrl-C; the finished cases are kept in ``out.partial/``.
     """
-    if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    cases = sweep.cases()
-    values = dict(sweep.case_values())
-    base_dir = str(sweep.base.source.parent if sweep.base.source is not None else Path.cwd())
-    tasks = []
-    for index, (_, scenario) in enumerate(cases):
-        data = scenario.to_dict()
-        source = data.pop("source")
-        tasks.append((index, data, base_dir, source))
-    workers = min(workers, len(tasks))
-    outcomes: dict[int, tuple[int, str, float | None, Results | None, float]] = {}
+    say = say or (lambda text: None)
     start = time.perf_counter()
-    with _progress_bar(len(tasks), sweep.name, progress) as bar:
-
-        def done(outcome: tuple[int, str, float | None, Results | None, float]) -> None:
-            outcomes[outcome[0]] = outcome
-            bar.set_postfix_str(f"{cases[outcome[0]][0]}: {outcome[1].split(':')[0]}")
-            bar.update()
-
-        if workers == 1:
-            for task in tasks:
-                done(_run_case(task))
+    total = validate_cases(sweep, max_cases)
+    target = None if out is None else Path(out)
+    if target is not None:
+        check_sweep_folder(target)
+        if resume and not partial_folder(target).exists() and _complete(target, sweep):
+            say(f"nothing to resume: {target} holds this sweep, finished")
+            return _read_finished(sweep, target)
+    columns = sweep_columns(sweep)
+    keep = keep_runs or total <= OVERLAY_MAX_CASES
+    with contextlib.ExitStack() as stack:
+        if target is not None:  # no other crane-sim writes there (nor in DIR.partial) meanwhile
+            stack.enter_context(claim_folder(target))
+        if target is None:
+            scratch = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="crane_sim.")))
+            store = PartStore.open(scratch / "sweep.partial", sweep, columns, resume=False)
         else:
-            _run_in_pool(tasks, workers, done, [case_id for case_id, _ in cases])
-    wall = time.perf_counter() - start
-    results = []
-    for index, (case_id, scenario) in enumerate(cases):
-        _, status, failure_time, res, case_wall = outcomes[index]
-        results.append(
-            CaseResult(
-                index=index,
-                case_id=case_id,
-                values=tuple(values[case_id]),
-                scenario=scenario,
-                status=status,
-                failure_time=failure_time,
-                results=res,
-                wall_time=case_wall,
+            store = PartStore.open(partial_folder(target), sweep, columns, resume)
+            stack.callback(store.close)
+        if store.resumed:
+            say(f"resuming: {store.resumed} of {total} cases finished earlier ({store.folder})")
+        by_index = {case.case_id: case for case in iter_cases(sweep)}
+        missing = [case for case in by_index.values() if case.case_id not in store.rows]
+        cluster_workers, dashboard = 0, None
+        if missing:
+            cluster_workers, dashboard = _run_missing(
+                sweep, store, missing, keep, workers, scheduler, progress, say, target
             )
+        result = SweepResult(
+            sweep=sweep,
+            cases=[
+                CaseResult(
+                    case.index,
+                    case.case_id,
+                    case.values,
+                    store.rows[case.case_id],
+                    store.results(case.case_id) if total <= OVERLAY_MAX_CASES else None,
+                )
+                for case in by_index.values()
+            ],
+            workers=cluster_workers,
+            wall_time=time.perf_counter() - start,
+            resumed=store.resumed,
+            dashboard=dashboard,
         )
-    return SweepResult(sweep=sweep, cases=results, workers=workers, wall_time=wall)
+        if target is not None:
+            write_sweep(result, target, kept_cases=store.folder / CASES_DIR if keep_runs else None)
+            store.remove()
+    return result
 
 
-THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-"""Set to 1 for the worker processes unless already set (see :func:`_single_threaded_children`)."""
-
-
-@contextlib.contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """Let processes started in this block run their BLAS single-threaded.
-
-    N workers on N cores, each with a multi-threaded OpenBLAS, oversubscribe the cores: measured on
-    2 cores, every case ran twice as slowly as alone. The variables are read when a worker loads
-    its BLAS, so they are set in the environment the spawned processes inherit, then restored.
-    """
-    added = [name for name in THREAD_VARIABLES if name not in os.environ]
-    for name in added:
-        os.environ[name] = "1"
+def _run_missing(
+    sweep: Sweep,
+    store: PartStore,
+    missing: list[Case],
+    keep: bool,
+    workers: int | None,
+    scheduler: str | None,
+    progress: bool,
+    say: Callable[[str], None],
+    target: Path | None,
+) -> tuple[int, str | None]:
+    """Run the ``missing`` cases, appending each to ``store``; (worker threads, dashboard URL)."""
+    total = len(sweep)
+    by_index = {case.index: case for case in missing}
     try:
-        yield
-    finally:
-        for name in added:
-            os.environ.pop(name, None)
+        with dask_cluster(workers, scheduler) as cluster:
+            where = "embedded LocalCluster" if cluster.embedded else "Dask scheduler"
+            say(
+                f"{where} at {cluster.address}, {cluster.workers} worker"
+                f"{'s' if cluster.workers != 1 else ''}; dashboard: "
+                f"{cluster.dashboard or 'not available (needs bokeh)'}"
+            )
+            with _progress_bar(total, len(store.rows), sweep.name, progress) as bar:
 
+                def done(outcome: CaseOutcome) -> None:
+                    case = by_index[outcome.index]
+                    store.append(_row(sweep, case, outcome), outcome.results if keep else None)
+                    bar.set_postfix_str(f"{case.case_id}: {outcome.status.split(':')[0]}")
+                    bar.update()
 
-def _run_in_pool(tasks: list[Any], workers: int, done: Any, ids: list[str]) -> None:
-    """Run ``tasks`` on a pool of spawned processes, calling ``done`` as each one finishes."""
-    context = multiprocessing.get_context("spawn")  # no fork of a process holding casadi/ctypes
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
-    pending: dict[Future[Any], int] = {}
-    try:
-        with _single_threaded_children():  # the workers are spawned as the tasks are submitted
-            pending = {pool.submit(_run_case, task): task[0] for task in tasks}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in finished:
-                pending.pop(future)
-                done(future.result())
-    except BrokenProcessPool as exc:
-        running = ", ".join(ids[i] for i in sorted(pending.values())) or "none"
-        raise CraneSimError(
-            f"a sweep worker process died ({exc}); unfinished cases: {running}"
+                tasks = _tasks(sweep, missing, keep)
+                run_cases(cluster, tasks, done, f"{sweep.name}-{sweep.fingerprint()}")
+            return cluster.workers, cluster.dashboard
+    except KeyboardInterrupt:
+        raise SweepInterrupted(len(store.rows), total, store.folder if target else None) from None
+    except CraneSimError as exc:
+        if target is None or not store.rows:
+            raise
+        raise ClusterError(
+            f"{one_line(str(exc))}; the {len(store.rows)} finished cases are kept in "
+            f"{store.folder}: run again with --resume to complete the sweep"
         ) from exc
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _read_finished(sweep: Sweep, folder: Path) -> SweepResult:
+    """The SweepResult of a finished sweep folder (its sweep.csv)."""
+    import csv
+
+    with (folder / CSV_NAME).open(encoding="utf-8", newline="") as fh:
+        rows = {row["case"]: row for row in csv.DictReader(fh)}
+    cases = [
+        CaseResult(case.index, case.case_id, case.values, rows[case.case_id], None)
+        for case in iter_cases(sweep)
+    ]
+    return SweepResult(sweep=sweep, cases=cases, workers=0, wall_time=0.0, resumed=len(cases))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -599,23 +400,12 @@ def _run_in_pool(tasks: list[Any], workers: int, done: Any, ids: list[str]) -> N
 # --------------------------------------------------------------------------------------------------
 
 
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ""
-    if isinstance(value, int | str):
-        return str(value)
-    return json.dumps(_jsonable(value), separators=(",", ":"))
-
-
 def _case_label(sweep: Sweep, case: CaseResult) -> str:
     parts = [
-        f"{_GREEK.get(key, key)} = {_format_value(value)}"
-        for key, value in zip(sweep.keys, case.values, strict=True)
+        f"{_GREEK.get(key, key)} = {format_value(case.values[key])}" for key in sweep.grid_keys
     ]
+    if case.values and sweep.sample is not None:
+        parts.append(case.case_id.rsplit(",", 1)[-1])
     label = ", ".join(parts)
     if case.failure_time is not None:
         label += f" (failed at t = {case.failure_time:.3g} s)"
@@ -624,27 +414,8 @@ def _case_label(sweep: Sweep, case: CaseResult) -> str:
     return label
 
 
-def _case_folder(case_id: str) -> str:
-    return re.sub(r"[^\w.=,+-]+", "_", case_id).strip("._") or "case"
-
-
-def check_sweep_folder(folder: str | Path) -> None:
-    """Refuse to let a sweep replace anything but an earlier sweep folder (OutputFolderError)."""
-    check_output_folder(folder, "sweep")
-
-
-def write_table(result: SweepResult, path: Path) -> None:
-    """sweep.csv: a header row and one row per case (numbers in full double precision)."""
-    columns = result.columns()
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(columns)
-        for row in result.rows():
-            writer.writerow([_cell(row[c]) for c in columns])
-
-
-def write_figure(result: SweepResult, folder: Path) -> Path | None:
-    """figures/<name>.png: the load errors of every case that computed samples (None if none)."""
+def write_overlay(result: SweepResult, folder: Path) -> Path | None:
+    """figures/<name>.png: the load errors of every case with kept results (None if none)."""
     from crane_sim.io.plots import write_gain_study
 
     components = result.sweep.components
@@ -655,36 +426,60 @@ def write_figure(result: SweepResult, folder: Path) -> Path | None:
     ]
     if not cases:
         return None
-    return write_gain_study(cases, folder, _case_folder(result.sweep.name), components)
+    return write_gain_study(cases, folder, case_folder_name(result.sweep.name), components)
+
+
+def worst_scenario(result: SweepResult) -> tuple[CaseResult, Scenario] | None:
+    """The worst case (see :func:`~crane_sim.studies.report.worst_row`) and its scenario."""
+    row = worst_row(result.rows)
+    if row is None:
+        return None
+    case = next(c for c in result.cases if c.case_id == row["case"])
+    scenario = case_scenario(result.sweep, _as_case(case))
+    return case, scenario
+
+
+def _as_case(case: CaseResult) -> Case:
+    return Case(case.index, case.case_id, case.values, 0, None)
+
+
+def _write_worst_case(result: SweepResult, path: Path) -> None:
+    from dataclasses import replace
+
+    from crane_sim.io.toml_writer import write_scenario_toml
+
+    worst = worst_scenario(result)
+    if worst is None:
+        return
+    case, scenario = worst
+    why = case.status if not case.ok else f"largest max |e| = {case.row['max_abs_e_m']} m"
+    name = f"{result.sweep.name}_worst"
+    scenario = replace(scenario, name=name, description=f"worst case of sweep {result.sweep.name}")
+    comment = (
+        f"The worst case of sweep {result.sweep.name} ({len(result.cases)} cases): case "
+        f"{case.case_id}\n{why}\nrun it with: crane-sim run {path.name}"
+    )
+    write_scenario_toml(scenario, path, comment)
 
 
 def sweep_document(result: SweepResult) -> dict[str, Any]:
-    """sweep.json's content: the sweep definition, the table and per-case details."""
-    cases = []
-    for case, row in zip(result.cases, result.rows(), strict=True):
-        entry = dict(row)
-        entry["values"] = dict(zip(result.sweep.keys, case.values, strict=True))
-        for key in result.sweep.keys:
-            entry.pop(key)
-        step = case.controller_step_us
-        entry["controller_step_p50_us"] = None if step is None else step["p50"]
-        entry["controller_step_p99_us"] = None if step is None else step["p99"]
-        entry["samples"] = None if case.results is None else int(case.results.t.size)
-        entry["scenario"] = case.scenario.to_dict()
-        cases.append(entry)
-    return _jsonable(
+    """sweep.json's content: the definition, its fingerprint, the columns and the statistics."""
+    return jsonable(
         {
             "sweep": result.sweep.to_dict(),
+            "fingerprint": result.sweep.fingerprint(),
+            "cases": len(result.cases),
             "columns": result.columns(),
             "workers": result.workers,
             "wall_time_s": result.wall_time,
-            "cases": cases,
+            "resumed_cases": result.resumed,
+            "report": report_document(result.rows, result.groups()),
         }
     )
 
 
-def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = False) -> Path:
-    """Write sweep.csv, figures/<name>.png, sweep.json (and cases/<id>/ with ``keep_runs``).
+def write_sweep(result: SweepResult, folder: str | Path, *, kept_cases: Path | None = None) -> Path:
+    """Write sweep.csv, the figures, sweep.json, worst_case.toml (and cases/ from ``kept_cases``).
 
     All or nothing: everything goes to a temporary sibling folder that replaces ``folder`` (an
     earlier sweep folder only) at the end.
@@ -692,20 +487,25 @@ def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = Fa
     Raises:
         OutputFolderError: ``folder`` exists and is not a sweep folder.
     """
+    import csv
+    import shutil
+
+    from crane_sim.studies.figures import write_distributions
+
     target = Path(folder)
+    columns = result.columns()
     with staged_folder(target, "sweep") as staging:
-        write_table(result, staging / CSV_NAME)
-        write_figure(result, staging)
-        if keep_runs:
-            used: set[str] = set()
-            for case in result.cases:
-                if case.results is None:
-                    continue
-                name = _case_folder(case.case_id)
-                if name in used:
-                    name = f"{name}_{case.index}"
-                used.add(name)
-                case.results.write(staging / CASES_DIR / name)
+        with (staging / CSV_NAME).open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh, lineterminator="\n")
+            writer.writerow(columns)
+            writer.writerows([case.row[c] for c in columns] for case in result.cases)
+        if len(result.cases) <= OVERLAY_MAX_CASES:
+            write_overlay(result, staging)
+        if result.sweep.sample is not None or len(result.cases) > OVERLAY_MAX_CASES:
+            write_distributions(result.groups(), staging, case_folder_name(result.sweep.name))
+        _write_worst_case(result, staging / WORST_CASE_NAME)
+        if kept_cases is not None and kept_cases.is_dir():
+            shutil.copytree(kept_cases, staging / CASES_DIR)
         text = json.dumps(sweep_document(result), indent=2, allow_nan=False, ensure_ascii=False)
         (staging / JSON_NAME).write_text(text + "\n", encoding="utf-8")
     return target
@@ -716,33 +516,23 @@ def write_sweep(result: SweepResult, folder: str | Path, *, keep_runs: bool = Fa
 # --------------------------------------------------------------------------------------------------
 
 
-def _mm(value: float | None) -> str:
-    return "-" if value is None else f"{1e3 * value:.4g}"
+def _mm(cell: str) -> str:
+    return "-" if cell == "" else f"{1e3 * float(cell):.4g}"
 
 
-def format_table(result: SweepResult, cases: Iterable[CaseResult] | None = None) -> str:
-    """The sweep as a text table: case, status, max |e| and final e per axis in mm; then failures."""
-    header = [
-        "case",
-        "status",
-        "max|ex|",
-        "max|ey|",
-        "max|ez|",
-        "final ex",
-        "final ey",
-        "final ez",
-    ]
+def format_cases(result: SweepResult) -> str:
+    """A row per case: status, max |e| and final e per axis in mm."""
+    header = ["case", "status", "max|ex|", "max|ey|", "max|ez|", "final ex", "final ey", "final ez"]
     rows = [header]
-    chosen = list(result.cases if cases is None else cases)
-    for case in chosen:
-        fig = case.figures()
+    for case in result.cases:
         status = case.status if case.ok else case.status.split(": ", 1)[0]
+        row = case.row
         rows.append(
             [
                 case.case_id,
                 status,
-                *(_mm(fig[f"max_abs_e{a}_m"]) for a in "xyz"),
-                *(_mm(fig[f"final_e{a}_m"]) for a in "xyz"),
+                *(_mm(row[f"max_abs_e{a}_m"]) for a in "xyz"),
+                *(_mm(row[f"final_e{a}_m"]) for a in "xyz"),
             ]
         )
     widths = [max(len(row[k]) for row in rows) for k in range(len(header))]
@@ -752,8 +542,18 @@ def format_table(result: SweepResult, cases: Iterable[CaseResult] | None = None)
         cells += [cell.rjust(width) for cell, width in zip(row[2:], widths[2:], strict=True)]
         line = "  ".join(cells).rstrip()
         lines.append(line + ("   [mm]" if number == 0 else ""))
-    failed = [case for case in chosen if not case.ok]
-    if failed:
-        lines.append("failures:")
-        lines.extend(f"  {case.case_id}: {case.status}" for case in failed)
     return "\n".join(lines)
+
+
+def format_report(result: SweepResult) -> str:
+    """The sweep's text report: a row per case (small sweeps) or the percentile tables, failures."""
+    parts = []
+    if len(result.cases) <= OVERLAY_MAX_CASES and result.sweep.sample is None:
+        parts.append(format_cases(result))
+    else:
+        groups = result.groups()
+        for label, rows in groups.items():
+            title = f"{label} ({len(rows)} cases):" if len(groups) > 1 else ""
+            parts.append(format_percentiles(rows, title))
+    parts.append(format_failures(result.rows))
+    return "\n".join(parts)

@@ -1,0 +1,201 @@
+"""One case on a worker: run its scenario, keep its figures of merit, a failure as a result.
+
+:func:`run_case` is what the Dask workers execute. It never raises for a case that fails: a loop
+that had to stop, Newton, an infeasible motion, even an unexpected exception become an outcome
+with status ``failed ...`` (the report counts them by reason), so one bad case cannot stop a sweep.
+Only a case that kills its worker process is seen by the engine instead (Dask's KilledWorker).
+
+The workers are long-lived processes: each keeps what :func:`crane_sim.run` builds and caches per
+process (the compiled stepper, the model) from one case to the next.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from crane_sim.checks import one_line
+from crane_sim.errors import CraneSimError
+from crane_sim.io.results import Results
+from crane_sim.io.scenario import Scenario
+
+__all__ = [
+    "FIGURE_COLUMNS",
+    "CaseOutcome",
+    "CaseTask",
+    "case_figures",
+    "failure_reason",
+    "run_case",
+]
+
+FIGURE_COLUMNS = (
+    "max_abs_ex_m",
+    "max_abs_ey_m",
+    "max_abs_ez_m",
+    "max_abs_e_m",
+    "final_ex_m",
+    "final_ey_m",
+    "final_ez_m",
+    "final_abs_e_m",
+    "peak_abs_M_b_Nm",
+    "peak_abs_F_N",
+    "M_w_min_Nm",
+    "M_w_max_Nm",
+    "limit_use",
+)
+"""Figures of merit of a case (SI units): max |e| per axis and of the norm, the final error per
+axis and its norm, the input peaks applied, and ``limit_use``: each limit's peak use (peak /
+bound, from summary.json's "limits" where the scenario has limits) as a JSON object."""
+
+
+@dataclass(frozen=True)
+class CaseTask:
+    """What a worker needs for one case: its index and id, the scenario, whether to send the run."""
+
+    index: int
+    case_id: str
+    scenario: Scenario
+    keep_results: bool = False
+
+
+@dataclass
+class CaseOutcome:
+    """What a worker sends back for one case.
+
+    Attributes:
+        index, case_id: of the case.
+        status: "ok", "failed at t = 0.16 s: <message>" or "failed: <message>".
+        failure_time: time [s] the case stopped at, or None.
+        figures: FIGURE_COLUMNS -> value (None where the run has no such figure).
+        samples: number of time samples computed (0 if none).
+        controller_step_us: p50 and p99 of the controller step [µs], or None (open loop).
+        wall_time: seconds the case took on its worker.
+        results: the run's columns and summary when asked for (keep_results), else None.
+    """
+
+    index: int
+    case_id: str
+    status: str
+    failure_time: float | None
+    figures: dict[str, Any]
+    samples: int
+    controller_step_us: dict[str, float] | None
+    wall_time: float
+    results: Results | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+def _limit_use(summary: dict[str, Any]) -> str | None:
+    """Each limit's peak use (peak / bound) as compact JSON, from summary["limits"] if present."""
+    limits = summary.get("limits")
+    checks = limits.get("checks") if isinstance(limits, dict) else None
+    if not isinstance(checks, dict) or not checks:
+        return None
+    use = {
+        str(key): float(entry["use"])
+        for key, entry in checks.items()
+        if isinstance(entry, dict) and isinstance(entry.get("use"), int | float)
+    }
+    return json.dumps(use, separators=(",", ":"), allow_nan=False) if use else None
+
+
+def case_figures(summary: dict[str, Any]) -> dict[str, Any]:
+    """The FIGURE_COLUMNS of a run's summary (None where it has no such figure)."""
+    out: dict[str, Any] = dict.fromkeys(FIGURE_COLUMNS)
+    loop = summary.get("closed_loop")
+    if loop is not None:
+        final = [loop["final_error_m"][axis] for axis in "xyz"]
+        for axis, value in zip("xyz", final, strict=True):
+            out[f"max_abs_e{axis}_m"] = loop["max_abs_error_m"][axis]
+            out[f"final_e{axis}_m"] = value
+        out["max_abs_e_m"] = loop["max_error_norm_m"]
+        out["final_abs_e_m"] = math.hypot(*final)
+    inputs = summary.get("inputs", {})
+    for column, name in (
+        ("peak_abs_M_b_Nm", "peak_abs_M_b"),
+        ("peak_abs_F_N", "peak_abs_F"),
+        ("M_w_min_Nm", "M_w_min"),
+        ("M_w_max_Nm", "M_w_max"),
+    ):
+        out[column] = inputs.get(name)
+    out["limit_use"] = _limit_use(summary)
+    return out
+
+
+def _failure(exc: BaseException) -> tuple[str, float | None]:
+    when = getattr(exc, "time", None)
+    message = one_line(str(exc))
+    if not isinstance(exc, CraneSimError):
+        message = f"internal error {type(exc).__name__}: {message}"
+    if when is None:
+        return f"failed: {message}", None
+    return f"failed at t = {when:.4g} s: {message}", float(when)
+
+
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
+def failure_reason(status: str) -> str:
+    """The kind of a failure, for counting: the message without the time and the numbers.
+
+    ``failed at t = 0.16 s: loop diverged at t = 0.16 s: load error |e| = 2.1 m exceeds 2 m``
+    -> ``loop diverged``.
+    """
+    message = re.sub(r"^failed( at t = [^:]*)?: ", "", status)
+    head = re.split(r" at t = |: | \(|, ", message, maxsplit=1)[0]
+    return _NUMBER.sub("#", head).strip() or "failed"
+
+
+def dask_setup(worker: Any) -> None:
+    """Preload of the embedded cluster's workers: Ctrl-C is the client's to handle.
+
+    A Ctrl-C in the terminal reaches every process of its group, the workers too; they leave the
+    shutdown to the client (which stops them at once) instead of dying with a traceback each.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_case(task: CaseTask) -> CaseOutcome:
+    """Run one case (on a worker) and return its outcome; never raises for a failing case."""
+    from crane_sim.runner import StoppedRunError, run
+
+    start = time.perf_counter()
+    results: Results | None = None
+    failure_time: float | None = None
+    status = "ok"
+    try:
+        results = run(task.scenario)
+    except StoppedRunError as exc:  # the samples up to the failure are a result too
+        results = exc.results
+        status, failure_time = _failure(exc)
+    except Exception as exc:  # Newton, infeasible motion, a bug: this case failed, not the sweep
+        status, failure_time = _failure(exc)
+    summary = results.summary if results is not None else {}
+    step = summary.get("closed_loop", {}).get("controller_step_us")
+    kept = None
+    if task.keep_results and results is not None:  # only the columns and summary travel back
+        kept = Results(columns=results.columns, summary=results.summary)
+    return CaseOutcome(
+        index=task.index,
+        case_id=task.case_id,
+        status=status,
+        failure_time=failure_time,
+        figures=case_figures(summary),
+        samples=0 if results is None else int(np.asarray(results.t).size),
+        controller_step_us=step,
+        wall_time=time.perf_counter() - start,
+        results=kept,
+    )
