@@ -32,7 +32,7 @@ from crane_sim.io.scenario import (
 )
 from crane_sim.model.parameters import CraneParameters
 from crane_sim.plan.limits import Limits
-from crane_sim.studies.sweep import load_sweep
+from crane_sim.studies import load_sweep
 
 GUST = (
     'plant.wind = {{ kind = "gust", peak = {peak}, direction = {direction}, start = 5, end = 15 }}'
