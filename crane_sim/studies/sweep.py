@@ -197,7 +197,8 @@ def sweep_columns(sweep: Sweep) -> list[str]:
     ]
 
 
-def _row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
+def case_row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
+    """The sweep.csv row of a finished case (values, not yet cells)."""
     row: dict[str, Any] = {"case": case.case_id}
     row.update((key, case.values[key]) for key in sweep.grid_keys)
     if sweep.sample is not None:
@@ -364,7 +365,7 @@ def _run_missing(
 
                 def done(outcome: CaseOutcome) -> None:
                     case = by_index[outcome.index]
-                    store.append(_row(sweep, case, outcome), outcome.results if keep else None)
+                    store.append(case_row(sweep, case, outcome), outcome.results if keep else None)
                     bar.set_postfix_str(f"{case.case_id}: {outcome.status.split(':')[0]}")
                     bar.update()
 
