@@ -133,7 +133,7 @@ Run a base scenario once per case of a sweep file on Dask and write to DIR:
                   [N·m], peak |F| [N], M_w min/max [N·m] (inputs applied to the plant), limit
                   uses, then the timings (the only columns that differ between two runs)
   sweep.json      the sweep definition and the statistics of the report
-  figures/<name>.png                sweeps of up to 20 cases: the load errors overlaid
+  figures/<name>.png                grids of up to 12 cases: the load errors overlaid
   figures/<name>_distributions.png  Monte Carlo / larger sweeps: CDF per figure of merit
   worst_case.toml the worst case (a failed one first, else the largest max |e|), runnable
   cases/<case>/   with --keep-runs: each case's trajectory.csv and summary.json

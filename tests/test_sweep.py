@@ -19,7 +19,7 @@ from conftest import one_error_line
 import crane_sim.runner
 from crane_sim.cli import main
 from crane_sim.errors import ScenarioError
-from crane_sim.io.results import OutputFolderError
+from crane_sim.io.folders import OutputFolderError
 from crane_sim.io.scenario import load_scenario
 from crane_sim.io.toml_writer import dump_toml, scenario_toml
 from crane_sim.studies import MAX_CASES, Sweep, load_sweep

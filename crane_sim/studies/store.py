@@ -27,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from crane_sim.io.results import OutputFolderError, Results
+from crane_sim.io.folders import OutputFolderError
+from crane_sim.io.results import Results
 from crane_sim.studies.spec import Sweep, jsonable
 
 __all__ = ["CASES_DIR", "PART_CSV", "PartStore", "case_folder_name", "cell", "partial_folder"]

@@ -7,7 +7,7 @@ output folder, writes it all or nothing at the end::
     DIR/
       sweep.csv                     a row per case (columns below), in case order
       sweep.json                    the sweep definition, the columns, the statistics of the report
-      figures/<name>.png            sweeps of up to OVERLAY_MAX_CASES cases: load errors overlaid
+      figures/<name>.png            grids of up to OVERLAY_MAX_CASES cases: load errors overlaid
       figures/<name>_distributions.png  Monte Carlo or larger sweeps: CDF per figure of merit
       worst_case.toml               the worst case as a runnable scenario
       cases/<case>/                 with keep_runs: each case's trajectory.csv and summary.json
@@ -67,9 +67,10 @@ __all__ = [
 CSV_NAME, JSON_NAME, WORST_CASE_NAME = "sweep.csv", "sweep.json", "worst_case.toml"
 TIMING_COLUMNS = ("controller_step_p50_us", "controller_step_p99_us", "wall_time_s")
 """The last columns of sweep.csv, and the only ones that differ between two runs of a sweep."""
-OVERLAY_MAX_CASES = 20
-"""Sweeps of at most this many cases keep every run for the overlay figure of the load errors
-(the paper's Figs. 7 and 10) and print a row per case; larger ones print percentiles only."""
+OVERLAY_MAX_CASES = 12
+"""Grid sweeps (no [sample]) of at most this many cases keep every run for the overlay figure of
+the load errors (the paper's Figs. 7 and 10) and print a row per case; the others print and draw
+the distributions of their figures of merit."""
 
 _GREEK = {"control.beta": "β", "control.alpha": "α", "control.gamma": "γ"}
 
@@ -94,7 +95,7 @@ class CaseResult:
     Attributes:
         index, case_id, values: the case (see :class:`~crane_sim.studies.cases.Case`).
         row: its sweep.csv row, as written (cells as strings).
-        results: the run's results when kept (sweeps up to OVERLAY_MAX_CASES, keep_runs), else None.
+        results: the run's results for a small grid (see OVERLAY_MAX_CASES), else None.
     """
 
     index: int
@@ -239,6 +240,11 @@ def _progress_bar(total: int, initial: int, desc: str, progress: bool) -> Any:
     )
 
 
+def _overlaid(sweep: Sweep) -> bool:
+    """A small grid: its cases are drawn overlaid and listed one by one."""
+    return sweep.sample is None and len(sweep) <= OVERLAY_MAX_CASES
+
+
 def _tasks(sweep: Sweep, cases: Sequence[Case], keep: bool) -> Iterator[CaseTask]:
     for case in cases:
         yield CaseTask(case.index, case.case_id, case_scenario(sweep, case), keep)
@@ -297,7 +303,8 @@ def run_sweep(
             say(f"nothing to resume: {target} holds this sweep, finished")
             return _read_finished(sweep, target)
     columns = sweep_columns(sweep)
-    keep = keep_runs or total <= OVERLAY_MAX_CASES
+    overlay = _overlaid(sweep)
+    keep = keep_runs or overlay
     with contextlib.ExitStack() as stack:
         if target is not None:  # no other crane-sim writes there (nor in DIR.partial) meanwhile
             stack.enter_context(claim_folder(target))
@@ -324,7 +331,7 @@ def run_sweep(
                     case.case_id,
                     case.values,
                     store.rows[case.case_id],
-                    store.results(case.case_id) if total <= OVERLAY_MAX_CASES else None,
+                    store.results(case.case_id) if overlay else None,
                 )
                 for case in by_index.values()
             ],
@@ -500,9 +507,9 @@ def write_sweep(result: SweepResult, folder: str | Path, *, kept_cases: Path | N
             writer = csv.writer(fh, lineterminator="\n")
             writer.writerow(columns)
             writer.writerows([case.row[c] for c in columns] for case in result.cases)
-        if len(result.cases) <= OVERLAY_MAX_CASES:
+        if _overlaid(result.sweep):
             write_overlay(result, staging)
-        if result.sweep.sample is not None or len(result.cases) > OVERLAY_MAX_CASES:
+        else:
             write_distributions(result.groups(), staging, case_folder_name(result.sweep.name))
         _write_worst_case(result, staging / WORST_CASE_NAME)
         if kept_cases is not None and kept_cases.is_dir():
@@ -549,7 +556,7 @@ def format_cases(result: SweepResult) -> str:
 def format_report(result: SweepResult) -> str:
     """The sweep's text report: a row per case (small sweeps) or the percentile tables, failures."""
     parts = []
-    if len(result.cases) <= OVERLAY_MAX_CASES and result.sweep.sample is None:
+    if _overlaid(result.sweep):
         parts.append(format_cases(result))
     else:
         groups = result.groups()
