@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
 import re
 import signal
 import sys
@@ -33,6 +32,7 @@ from crane_sim.io.folders import (
     check_output_folder,
     claim_folder,
 )
+from crane_sim.io.forked import ForkedWriter, as_writer
 from crane_sim.io.scenario import (
     SCENARIOS_DIR,
     SOLVER_METHODS,
@@ -458,6 +458,15 @@ def _solver_line(scenario: Scenario) -> str:
 
 
 def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
+    writers = _start_writers(args)  # forked now: their imports overlap loading and solving
+    try:
+        return _run(args, out, writers)
+    finally:
+        for _, writer in writers:
+            writer.cancel()
+
+
+def _run(args: argparse.Namespace, out: TextIO, writers: list[tuple[str, ForkedWriter]]) -> int:
     source = args.source = resolve_scenario(args.scenario)
     scenario = load_scenario(source)
     given = {name: value for name, value in (("dt", args.dt), ("method", args.method)) if value}
@@ -469,7 +478,6 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     folder = args.out if args.out is not None else Path("runs") / _folder_name(scenario.name)
     with claim_folder(folder):  # no other crane-sim writes there until this run is written
         check_output_folder(folder, "run")  # before solving: fail fast, write nothing
-        writers = _writers(args)  # import figures/recording before solving, too
         results, failure, solve_time, write_time = _solve_and_write(
             scenario, folder, writers, args.quiet
         )
@@ -503,7 +511,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 def _solve_and_write(
     scenario: Scenario,
     folder: Path,
-    writers: list[tuple[str, Callable[[Results, Path], None]]],
+    writers: list[tuple[str, ForkedWriter]],
     quiet: bool,
 ) -> tuple[Results, StoppedRunError | None, float, float]:
     """Run the scenario and write its folder under a progress bar: results, the stop of a
@@ -530,19 +538,24 @@ def _solve_and_write(
         except StoppedRunError as exc:  # keep what was computed up to the failure
             results, failure = exc.results, exc
         solve_time = time.perf_counter() - start
+        for name, writer in writers:  # a writer that cannot work fails before anything is written
+            _check_writer(name, writer)
         bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
         bar.update()
+        forked = [writer for _, writer in writers]
 
-        def staged(k: int, writer: Callable[[Results, Path], None]) -> Callable[..., None]:
+        def staged(k: int) -> Callable[[Results, Path], None]:
+            write = as_writer(forked, k)  # hands the results to every writer, waits for the k-th
+
             def call(results: Results, staging: Path) -> None:
-                writer(results, staging)
+                write(results, staging)
                 bar.set_description_str(stages[k + 2], refresh=False)
                 bar.update()
 
             return call
 
         start = time.perf_counter()
-        results.write(folder, writers=[staged(k, w) for k, (_, w) in enumerate(writers)])
+        results.write(folder, writers=[staged(k) for k in range(len(writers))])
         bar.set_description_str("done", refresh=False)
         write_time = time.perf_counter() - start
         bar.update()
@@ -657,29 +670,36 @@ def _folder_name(name: str) -> str:
     return safe or "scenario"
 
 
-def _writers(args: argparse.Namespace) -> list[tuple[str, Callable[[Results, Path], None]]]:
-    writers: list[tuple[str, Callable[[Results, Path], None]]] = []
-    if not args.no_figures:
-        write_figures = _import_writer("crane_sim.io.plots", "write_figures", "--no-figures")
-        writers.append(("figures", write_figures))
-    if not args.no_rerun:
-        write_recording = _import_writer("crane_sim.io.rerun_log", "write_recording", "--no-rerun")
-        # spawn=False here: the writer runs in Results.write's staging folder, which is renamed
-        # into place afterwards, so a viewer started now would be pointed at a vanishing path.
-        # --spawn opens the final DIR/recording.rrd once the folder is in place (_cmd_run).
-        writers.append(("recording", functools.partial(write_recording, spawn=False)))
-    return writers
+_WRITERS = {
+    "figures": ("crane_sim.io.plots", "write_figures", {}, "--no-figures", "figures"),
+    # spawn=False: the writer runs in Results.write's staging folder, which is renamed into place
+    # afterwards, so a viewer started then would be pointed at a vanishing path; --spawn opens
+    # the final DIR/recording.rrd once the folder is in place (_run).
+    "recording": ("crane_sim.io.rerun_log", "write_recording", {"spawn": False}, "--no-rerun",
+                  "the recording"),
+}  # fmt: skip
+"""Output name -> (module, function, keyword arguments, flag that skips it, what it writes)."""
 
 
-def _import_writer(module: str, name: str, flag: str) -> Any:
-    import importlib
+def _start_writers(args: argparse.Namespace) -> list[tuple[str, ForkedWriter]]:
+    """The figure and recording writers the run asks for, each forked in its own process now."""
+    skip = {"figures": args.no_figures, "recording": args.no_rerun}
+    return [
+        (name, ForkedWriter(module, function, **kwargs))
+        for name, (module, function, kwargs, _, _) in _WRITERS.items()
+        if not skip[name]
+    ]
 
+
+def _check_writer(name: str, writer: ForkedWriter) -> None:
+    """A writer whose module cannot be imported is a one-line error naming the flag that skips it."""
+    module, function, _, flag, what = _WRITERS[name]
     try:
-        return getattr(importlib.import_module(module), name)
+        writer.check_import()
     except ImportError as exc:
         raise CraneSimError(
-            f"cannot write {'figures' if flag == '--no-figures' else 'the recording'}: "
-            f"{module}.{name} is not importable ({exc}); pass {flag} to skip it"
+            f"cannot write {what}: {module}.{function} is not importable ({exc}); "
+            f"pass {flag} to skip it"
         ) from exc
 
 

@@ -256,7 +256,9 @@ def test_a_bug_keeps_its_traceback(tmp_path: Path, monkeypatch) -> None:
     assert not (tmp_path / "out").exists()
 
 
-def test_a_missing_writer_fails_before_solving(tmp_path: Path, monkeypatch, capsys) -> None:
+def test_a_missing_writer_fails_before_anything_is_written(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
     monkeypatch.setitem(sys.modules, "crane_sim.io.plots", None)  # import crane_sim.io.plots fails
     out = tmp_path / "out"
     assert main(["run", str(MANEUVER1), "--method", "flat", "--no-rerun", "--out", str(out)]) == 1

@@ -13,6 +13,7 @@ u follows from Pinocchio's RNEA, whose two unactuated rows must vanish.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -45,6 +46,7 @@ class FlatSolution:
     unactuated_residual: np.ndarray
 
 
+@functools.cache
 def _flat_map(gravity: float, load_mass: float) -> ca.Function:
     """casadi Function (γ, γ̇, γ̈, γ⃛, γ⁗, F, Ḟ, F̈) -> (q, q̇, q̈, signed tension) in paper order."""
     g = [ca.SX.sym(f"gamma{k}", 3) for k in range(5)]

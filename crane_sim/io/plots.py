@@ -39,6 +39,13 @@ FIGURES_DIR = "figures"
 DPI = 150
 PANEL_SIZE = (5.6, 2.3)
 """Width and height of one time-series panel [inch]."""
+MARGIN_IN = {"left": 1.05, "right": 0.3, "bottom": 0.5, "top": 0.2}
+"""Figure margins [inch] around the panels: tick labels (up to 7 characters) and axis labels."""
+GAP_IN = {"row": 0.6, "col": 1.2}
+"""Space between panels [inch]: the x labels of a row, the y labels of a column."""
+TITLE_LINE_IN = 0.27
+"""Height of one line of a figure title [inch]."""
+PNG_COMPRESSION = 1
 ERROR_COLUMNS = ("ex", "ey", "ez")
 MM_PER_M = 1000.0
 
@@ -105,9 +112,34 @@ def _style(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
 
 
 def _save(fig: Figure, path: Path) -> Path:
+    """Render with Agg and write the PNG (zlib level 1: a third of the time of the default 6)."""
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
     return path
+
+
+def _fixed_layout(
+    fig: Figure,
+    nrows: int,
+    ncols: int,
+    title_lines: int,
+    margins: dict[str, float] = MARGIN_IN,
+    gaps: dict[str, float] = GAP_IN,
+) -> None:
+    """Place a grid of panels by fixed margins in inches (no layout engine: one draw per save).
+
+    The margins hold the tick labels and axis labels of every panel and the title's lines; the
+    constrained layout engine found the same by drawing the figure three times.
+    """
+    width, height = fig.get_size_inches()
+    left, right, bottom = margins["left"], margins["right"], margins["bottom"]
+    top = margins["top"] + TITLE_LINE_IN * title_lines
+    panel_w = (width - left - right - gaps["col"] * (ncols - 1)) / ncols
+    panel_h = (height - top - bottom - gaps["row"] * (nrows - 1)) / nrows
+    fig.subplots_adjust(
+        left=left / width, right=1 - right / width, bottom=bottom / height, top=1 - top / height,
+        wspace=gaps["col"] / panel_w, hspace=gaps["row"] / panel_h,
+    )  # fmt: skip
 
 
 def _time_figure(
@@ -121,8 +153,9 @@ def _time_figure(
 ) -> Path:
     """Grid of time-series panels (row-major), vertical dotted lines at the times in ``marks``."""
     nrows = -(-len(panels) // ncols)
-    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * nrows + 0.6), layout="constrained")
+    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * nrows + 0.6))
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
+    _fixed_layout(fig, nrows, ncols, title.count("\n") + 1)
     marks = tuple(marks)
     for ax, panel in zip(axes, panels, strict=False):
         for mark in marks:
@@ -202,7 +235,10 @@ def fig4_paths(results: Results, folder: Path) -> Path:
         [results["s"] * np.cos(results["phi"]), results["s"] * np.sin(results["phi"])]
     )
     closed = _has(results, ERROR_COLUMNS)
-    fig = Figure(figsize=(12.5, 5.8), layout="constrained")
+    fig = Figure(figsize=(12.5, 5.8))
+    # the 3D view's z label sits outside its axes box, to the right
+    margins = {"left": 0.75, "right": 0.55, "bottom": 0.5, "top": 0.3}
+    _fixed_layout(fig, 1, 2, 1, margins, {"row": 0.0, "col": 0.9})
     top = fig.add_subplot(1, 2, 1)
     top.plot(*ref[:2], color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:

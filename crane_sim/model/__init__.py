@@ -1,12 +1,19 @@
 """The crane model: a URDF loaded into Pinocchio with the paper's parameters (2.1), its casadi twin.
 
-M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of eqs. (2.7)-(2.9) from Pinocchio, and the same as exact symbolic expressions.
+M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of eqs. (2.7)-(2.9) from Pinocchio, and the same as exact symbolic expressions
+(the casadi twin, imported on first use: a run whose compiled code is cached never needs casadi).
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from crane_sim.model.crane import INPUT_NAMES, PAPER_COORDINATES, CraneEvaluator, CraneModel
 from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters, ParameterError
-from crane_sim.model.symbolic import SymbolicDynamics, symbolic_dynamics
 from crane_sim.model.system import ServoSystem, SystemEvaluator, mass_matrix
+
+if TYPE_CHECKING:
+    from crane_sim.model.symbolic import SymbolicDynamics, symbolic_dynamics
 
 __all__ = [
     "DEFAULT_URDF",
@@ -22,3 +29,11 @@ __all__ = [
     "mass_matrix",
     "symbolic_dynamics",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in ("SymbolicDynamics", "symbolic_dynamics"):
+        raise AttributeError(f"module 'crane_sim.model' has no attribute {name!r}")
+    from crane_sim.model import symbolic
+
+    return getattr(symbolic, name)

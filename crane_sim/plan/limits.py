@@ -21,7 +21,8 @@ import numpy as np
 
 from crane_sim.checks import number, show, suggest
 from crane_sim.errors import ScenarioError
-from crane_sim.model.system import ServoSystem, SystemEvaluator
+from crane_sim.inverse.servo import ServoEquations
+from crane_sim.model.system import ServoSystem
 
 __all__ = [
     "Limit",
@@ -270,9 +271,11 @@ def rope_swing(system: ServoSystem, q: np.ndarray) -> np.ndarray:
 
     The rope direction is the axis of the hoist that carries the load, e = ∂Φ/∂q_hoist (the
     load Jacobian's hoist column, a unit vector for a prismatic hoist); the angle is acos(−e_z).
+    e is the load's velocity C v for a unit hoist rate, from the compiled kernels in one call.
     """
     model = system.model
     hoist = model.joints[model.frames[system.output_frame_id].parentJoint].idx_v
-    evaluator = SystemEvaluator(system)
-    down = np.array([-evaluator.output_jacobian(q[:, j])[2, hoist] for j in range(q.shape[1])])
-    return np.arccos(np.clip(down, -1.0, 1.0))
+    unit_rate = np.zeros(system.nv)
+    unit_rate[hoist] = 1.0
+    _, rope, _ = ServoEquations(system).output_motion(q, unit_rate, np.zeros(system.nv))
+    return np.arccos(np.clip(-rope[2], -1.0, 1.0))

@@ -20,12 +20,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
-from scipy.interpolate import BSpline, make_interp_spline
 
 from crane_sim.plan.paths import MAX_ORDER, RestToRestProfile, TrajectoryError, _fmt, _point, _times
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 __all__ = ["TablePath", "TimedSpline", "WaypointPath", "fit_table", "spline_basis"]
 
@@ -78,6 +80,13 @@ def _rest_conditions(order: int, width: int) -> tuple[list, list]:
     return left, left
 
 
+def _interpolating_spline(*args, **kwargs) -> BSpline:
+    """scipy's make_interp_spline, imported on first use (scipy takes ~1 s to import)."""
+    from scipy.interpolate import make_interp_spline
+
+    return make_interp_spline(*args, **kwargs)
+
+
 def spline_basis(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Cardinal functions L_i^(k)(x) of the degree-9 rest-to-rest spline on ``nodes``, (5, N, K).
 
@@ -86,7 +95,7 @@ def spline_basis(nodes: np.ndarray, x: np.ndarray) -> np.ndarray:
     abscissae ``x`` (N,) is ``basis[k] @ y``.
     """
     count = nodes.size
-    cardinal = make_interp_spline(
+    cardinal = _interpolating_spline(
         nodes, np.eye(count), k=TIMED_DEGREE, bc_type=_rest_conditions(4, count)
     )
     inside = np.clip(x, nodes[0], nodes[-1])
@@ -129,7 +138,7 @@ class TimedSpline:
 
     @cached_property
     def _spline(self) -> BSpline:
-        return make_interp_spline(
+        return _interpolating_spline(
             np.array(self.times), self.waypoints, k=TIMED_DEGREE, bc_type=_rest_conditions(4, 3)
         )
 
@@ -204,7 +213,7 @@ class WaypointPath:
     def _curve(self) -> BSpline:
         zero = np.zeros(3)
         ends = [(2, zero), (3, zero)]
-        return make_interp_spline(
+        return _interpolating_spline(
             self.chord_parameters, self.waypoints, k=GEOMETRIC_DEGREE, bc_type=(ends, ends)
         )
 
