@@ -188,7 +188,7 @@ TOO_BIG = {
     "[trajectory]\nduration = 1e6\naccel_time = 5": ("1e+08 time steps", "about 381 GiB"),
     "[solver]\ndt = 1e-300": ("2e+301 time steps", "EiB"),
     "[solver]\ndt = 5e-324": ("more than 1e308 time steps", "more memory than any machine has"),
-    '[solver]\ndt = 1e-5\n[control]\nmode = "hybrid"': ("2000000 time steps", "15.3 GiB"),
+    '[solver]\ndt = 1e-5\n[control]\nmode = "hybrid"': ("2000000 time steps", "9.54 GiB"),
 }
 
 

@@ -5,11 +5,12 @@ CSV table, figures and recording), so its memory grows with the number of steps
 N = trajectory.duration / solver.dt. A run whose estimate exceeds the memory budget is refused up
 front (exit 2) instead of climbing for minutes towards an out-of-memory kill.
 
-The per-step figures are measured peaks with margin (``benchmarks``-style, on maneuver 1 and
-the wind gust, run and write with figures and recording): the inverse dynamics alone peaks at
-about 1.7 KiB per step plus 1.1-1.4 KiB per step while writing; with a plant (closed loop) at
-about 1.9 KiB plus up to 4.9 KiB. The budget defaults to 4 GiB and is set with the environment
-variable ``CRANE_SIM_MEMORY_BUDGET`` (bytes, or with a unit: ``16GiB``, ``500MB``).
+The per-step figures cover the measured marginal cost with margin (``python
+benchmarks/memory_per_step.py``: peak RSS of `crane-sim run` with figures and recording at 2000
+and 100 000 steps): 2.5 KiB per step for the inverse dynamics alone (maneuver 1), 2.8 KiB per
+step with a plant under hybrid control (the wind gust), on top of about 300 MiB that any run
+takes. The budget defaults to 4 GiB and is set with the environment variable
+``CRANE_SIM_MEMORY_BUDGET`` (bytes, or with a unit: ``16GiB``, ``500MB``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from crane_sim.errors import ScenarioError
 
 BYTES_PER_STEP_INVERSE = 4 * 2**10
 """Memory estimate per time step of a run without a plant (inverse dynamics only) [bytes]."""
-BYTES_PER_STEP_PLANT = 8 * 2**10
+BYTES_PER_STEP_PLANT = 5 * 2**10
 """Memory estimate per time step of a run with a plant (open or closed loop) [bytes]."""
 DEFAULT_MEMORY_BUDGET = 4 * 2**30
 """Largest memory estimate a run may have unless ``CRANE_SIM_MEMORY_BUDGET`` says otherwise."""
