@@ -156,3 +156,26 @@ def test_max_iter_beyond_a_c_int_is_refused(tmp_path) -> None:
         load_scenario(scenario)
     with pytest.raises(ValueError, match=r"max_iter must be within \[1, 1000\]"):
         ServoOptions(max_iter=2**31)
+
+
+def test_parallel_builders_compile_a_library_once(tmp_path: Path) -> None:
+    """Two processes on an empty cache (the workers of a sweep): one compiles, the other waits and
+    loads its library; both run natively and the cached library is intact."""
+    log = tmp_path / "compiles.log"
+    slow_cc = tmp_path / "slow-cc"
+    slow_cc.write_text(f'#!/bin/sh\necho "$@" >> {log}\nsleep 1\nexec {shutil.which("gcc")} "$@"\n')
+    slow_cc.chmod(0o755)
+    cache = tmp_path / "cache"
+    environ = {**os.environ, "CRANE_SIM_CACHE": str(cache), "CC": str(slow_cc)}
+    children = [
+        subprocess.Popen(
+            [sys.executable, "-c", CHILD], stdout=subprocess.PIPE, text=True, env=environ
+        )
+        for _ in range(2)
+    ]
+    outputs = [c.communicate(timeout=120)[0] for c in children]
+    assert [c.returncode for c in children] == [0, 0]
+    assert [out.split()[0] for out in outputs] == ["native", "native"]
+    assert len(log.read_text().splitlines()) == 1  # one compiler run, not two
+    library = _library(cache)
+    assert Path(f"{library}.sha256").read_text().split()[1] == str(library.stat().st_size)

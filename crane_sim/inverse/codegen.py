@@ -17,7 +17,9 @@ time; where nothing can be built (no compiler, a compiler that fails or produces
 from __future__ import annotations
 
 import atexit
+import contextlib
 import ctypes
+import fcntl
 import functools
 import hashlib
 import os
@@ -26,7 +28,7 @@ import subprocess
 import sys
 import tempfile
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
 CSRC = Path(__file__).with_name("csrc")
@@ -194,11 +196,35 @@ def load_library(
                     RuntimeWarning,
                     stacklevel=2,
                 )
-            lib = _build(name, key, folder, drivers, generate, compiler, symbols)
+            with _build_lock(folder, f"{name}_{key}"):
+                built = folder / cached.name
+                if built.is_file() and _is_intact(built):  # another process built it meanwhile
+                    lib = _check_loadable(built, symbols)
+                else:
+                    lib = _build(name, key, folder, drivers, generate, compiler, symbols)
     except (BuildError, OSError) as exc:
         return _fallback(key, f"{exc}; {what}, about 100x slower")
     _LOADED[key] = lib
     return lib
+
+
+@contextlib.contextmanager
+def _build_lock(folder: Path, stem: str) -> Iterator[None]:
+    """One builder of a library at a time: parallel processes (the workers of a sweep starting on
+    an empty cache) wait for the first one and load what it built instead of compiling it again.
+
+    A folder where no lock file can be made is built in without one (still atomic per file).
+    """
+    try:
+        fd = os.open(folder / f".{stem}.lock", os.O_RDWR | os.O_CREAT, 0o600)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing releases the lock
 
 
 def _build(
