@@ -136,12 +136,18 @@ def monte_carlo(count: int, workers: int) -> None:
         result = run_sweep(sweep, Path(folder) / "mc", workers=workers)
         wall = time.perf_counter() - start
     walls = [c.wall_time for c in result.cases]
+    cpu = sum(float(c.row["cpu_time_s"]) for c in result.cases)
     print(
         f"{count}-case Monte Carlo, run_sweep, {workers} workers, all outputs: {wall:.1f} s "
         f"({wall / 60:.2f} min; target 3 min), {count / wall:.2f} cases/s, "
         f"{wall / (count * per_case / workers):.2f}x the ideal; "
         f"case on a worker: median {statistics.median(walls):.3f} s; "
         f"failed {len(result.failed)}"
+    )
+    print(
+        f"CPU time of the cases on the workers: {cpu:.1f} s, i.e. {cpu / workers:.1f} s of wall "
+        f"time on {workers} otherwise idle cores ({cpu / workers / 60:.2f} min); load average "
+        f"during the run: {os.getloadavg()[0]:.1f}"
     )
 
 

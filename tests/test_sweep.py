@@ -361,3 +361,22 @@ def test_part_store_keeps_whole_rows_and_refuses_to_mix_sweeps(tmp_path: Path) -
     other = load_sweep(sweep_file(tmp_path / "other", SAMPLE.replace("seed = 7", "seed = 9")))
     with pytest.raises(OutputFolderError, match="another sweep"):
         PartStore.open(folder, other, columns, resume=True)
+
+
+def test_cli_sweep_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path, capsys) -> None:
+    path = sweep_file(tmp_path, '[grid]\n"control.beta" = [10]\n')
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    assert "notes.txt" in one_error_line(capsys.readouterr().err)
+    assert [p.name for p in out.iterdir()] == ["notes.txt"]
+    assert not (tmp_path / "mine.partial").exists()
+    assert main(["sweep", "no_such_sweep"]) == 2
+    assert "shipped: gain_study_fig10, gain_study_fig7, montecarlo_perturbed" in one_error_line(
+        capsys.readouterr().err
+    )
+    assert main(["sweep", str(path), "--scheduler", "localhost:8786"]) == 2  # no tcp://
+    assert "must be a Dask scheduler address such as tcp://" in capsys.readouterr().err
+    assert main(["sweep", str(path), "--scheduler", "tcp://h:1", "--workers", "2"]) == 2
+    assert "not allowed with argument" in capsys.readouterr().err

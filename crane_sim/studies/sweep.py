@@ -15,7 +15,7 @@ output folder, writes it all or nothing at the end::
 sweep.csv's columns: ``case``, the grid keys, the sampled keys (a vector key as ``key[0]``,
 ``key[1]``, ...), ``status`` ("ok" / "failed at t = ... s: ..."), ``failure_time_s``, the
 figures of merit of :data:`~crane_sim.studies.worker.FIGURE_COLUMNS`, ``samples``, then the timings
-(controller step p50 / p99 in µs, the case's wall time): every column but the timings is the same,
+(controller step p50 / p99 in µs, the case's CPU and wall time on its worker): every column but the timings is the same,
 bit for bit, however and wherever the sweep ran.
 """
 
@@ -65,7 +65,7 @@ __all__ = [
 ]
 
 CSV_NAME, JSON_NAME, WORST_CASE_NAME = "sweep.csv", "sweep.json", "worst_case.toml"
-TIMING_COLUMNS = ("controller_step_p50_us", "controller_step_p99_us", "wall_time_s")
+TIMING_COLUMNS = ("controller_step_p50_us", "controller_step_p99_us", "cpu_time_s", "wall_time_s")
 """The last columns of sweep.csv, and the only ones that differ between two runs of a sweep."""
 OVERLAY_MAX_CASES = 12
 """Grid sweeps (no [sample]) of at most this many cases keep every run for the overlay figure of
@@ -216,6 +216,7 @@ def case_row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
     step = outcome.controller_step_us or {}
     row["controller_step_p50_us"] = step.get("p50")
     row["controller_step_p99_us"] = step.get("p99")
+    row["cpu_time_s"] = outcome.cpu_time
     row["wall_time_s"] = outcome.wall_time
     return row
 
@@ -316,8 +317,8 @@ def run_sweep(
             stack.callback(store.close)
         if store.resumed:
             say(f"resuming: {store.resumed} of {total} cases finished earlier ({store.folder})")
-        by_index = {case.case_id: case for case in iter_cases(sweep)}
-        missing = [case for case in by_index.values() if case.case_id not in store.rows]
+        by_id = {case.case_id: case for case in iter_cases(sweep)}
+        missing = [case for case in by_id.values() if case.case_id not in store.rows]
         cluster_workers, dashboard = 0, None
         if missing:
             cluster_workers, dashboard = _run_missing(
@@ -333,7 +334,7 @@ def run_sweep(
                     store.rows[case.case_id],
                     store.results(case.case_id) if overlay else None,
                 )
-                for case in by_index.values()
+                for case in by_id.values()
             ],
             workers=cluster_workers,
             wall_time=time.perf_counter() - start,

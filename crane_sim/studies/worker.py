@@ -76,6 +76,7 @@ class CaseOutcome:
         samples: number of time samples computed (0 if none).
         controller_step_us: p50 and p99 of the controller step [µs], or None (open loop).
         wall_time: seconds the case took on its worker.
+        cpu_time: CPU seconds of the worker thread on the case (what it costs on a quiet machine).
         results: the run's columns and summary when asked for (keep_results), else None.
     """
 
@@ -87,6 +88,7 @@ class CaseOutcome:
     samples: int
     controller_step_us: dict[str, float] | None
     wall_time: float
+    cpu_time: float = 0.0
     results: Results | None = None
 
     @property
@@ -172,7 +174,7 @@ def run_case(task: CaseTask) -> CaseOutcome:
     """Run one case (on a worker) and return its outcome; never raises for a failing case."""
     from crane_sim.runner import StoppedRunError, run
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     results: Results | None = None
     failure_time: float | None = None
     status = "ok"
@@ -197,5 +199,6 @@ def run_case(task: CaseTask) -> CaseOutcome:
         samples=0 if results is None else int(np.asarray(results.t).size),
         controller_step_us=step,
         wall_time=time.perf_counter() - start,
+        cpu_time=time.thread_time() - cpu,
         results=kept,
     )
