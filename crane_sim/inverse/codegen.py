@@ -33,7 +33,10 @@ from pathlib import Path
 
 CSRC = Path(__file__).with_name("csrc")
 """The drivers' C sources (``kernels.h``, ``bdf_newton.c``, ``kernel_map.c``)."""
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99")
+CFLAGS = ("-O1", "-fPIC", "-std=c99")
+"""Compile flags of every source. -O1: the generated code is straight-line arithmetic, which -O2
+does not make faster (measured: the stepper and the forward dynamics within noise, bit-identical
+results) while it takes 1.6x as long to compile."""
 NO_COMPILE_ENV = "CRANE_SIM_NO_COMPILE"
 """Set (non-empty) to use the Python fallbacks instead of compiled code."""
 
@@ -80,6 +83,9 @@ def _write_atomic(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; the cache may be shared
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -89,19 +95,44 @@ def _write_atomic(path: Path, data: bytes) -> None:
 def _compile(
     sources: Sequence[Path], target: Path, compiler: str, includes: Sequence[Path]
 ) -> None:
-    """Compile ``sources`` into the shared library ``target``; BuildError if that fails."""
-    cmd = [compiler, *CFLAGS, *(f"-I{d}" for d in includes), "-o", str(target), *map(str, sources)]
-    cmd.append("-lm")
+    """Compile ``sources`` (in parallel, one process per core) and link the shared library ``target``.
+
+    Raises BuildError if a step fails.
+    """
+    flags = [*CFLAGS, *(f"-I{d}" for d in includes)]
+    jobs = [([compiler, *flags, "-c", str(src), "-o", f"{target}.{k}.o"], f"{target}.{k}.o")
+            for k, src in enumerate(sources)]  # fmt: skip
+    running: list[tuple[list[str], subprocess.Popen]] = []
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-    except OSError as exc:
-        raise BuildError(f"cannot run the C compiler {compiler}: {exc}") from exc
-    if proc.returncode != 0:
-        raise BuildError(
-            f"C compilation failed ({' '.join(cmd)}): {proc.stderr.strip()[-2000:] or 'no output'}"
-        )
+        for cmd, _ in jobs:
+            if len(running) >= (os.cpu_count() or 1):
+                _finish(*running.pop(0))
+            running.append((cmd, _start(cmd, compiler)))
+        while running:
+            _finish(*running.pop(0))
+    finally:
+        for _, proc in running:  # a job failed: stop the others
+            proc.kill()
+            proc.communicate()
+    link = [compiler, "-shared", "-o", str(target), *(obj for _, obj in jobs), "-lm"]
+    _finish(link, _start(link, compiler))
     if not target.is_file() or target.stat().st_size == 0:
         raise BuildError(f"the C compiler {compiler} exited 0 but wrote no library")
+
+
+def _start(cmd: list[str], compiler: str) -> subprocess.Popen:
+    try:
+        return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    except OSError as exc:
+        raise BuildError(f"cannot run the C compiler {compiler}: {exc}") from exc
+
+
+def _finish(cmd: list[str], proc: subprocess.Popen) -> None:
+    _, stderr = proc.communicate()
+    if proc.returncode != 0:
+        raise BuildError(
+            f"C compilation failed ({' '.join(cmd)}): {stderr.strip()[-2000:] or 'no output'}"
+        )
 
 
 def _check_loadable(library: Path, symbols: Iterable[str]) -> ctypes.CDLL:

@@ -124,13 +124,15 @@ class SymbolicKernels:
         self.structure: ModelStructure = twin.structure
 
     def source(self) -> dict[str, str]:
-        """The generated C of every function, one file."""
+        """The generated C, one file per function (compiled in parallel)."""
         import casadi as ca
 
-        generator = ca.CodeGenerator("model_kernels.c", {"with_header": False})
+        files = {}
         for name in FUNCTION_NAMES:
+            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
             generator.add(self.functions[name])
-        return {"model_kernels.c": generator.dump()}
+            files[f"{name}.c"] = generator.dump()
+        return files
 
 
 class ModelKernels:
