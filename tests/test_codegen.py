@@ -176,6 +176,7 @@ def test_parallel_builders_compile_a_library_once(tmp_path: Path) -> None:
     outputs = [c.communicate(timeout=120)[0] for c in children]
     assert [c.returncode for c in children] == [0, 0]
     assert [out.split()[0] for out in outputs] == ["native", "native"]
-    assert len(log.read_text().splitlines()) == 1  # one compiler run, not two
+    links = [line for line in log.read_text().splitlines() if "-shared" in line]
+    assert len(links) == 1  # one build (its sources compiled, then one link), not two
     library = _library(cache)
     assert Path(f"{library}.sha256").read_text().split()[1] == str(library.stat().st_size)
