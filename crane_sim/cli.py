@@ -584,6 +584,8 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
         f"{scenario.trajectory.duration:g} s), planned in {result.stats['wall_time_s']:.2f} s",
         file=out,
     )
+    if result.fallback:
+        print(f"  the optimal planner kept the profile plan: {result.fallback}", file=out)
     active = result.to_dict()["active_limits"]
     print(f"  active limits: {', '.join(active) or 'none'}", file=out)
     rows = limit_rows(result.assessment.report.to_dict() if result.assessment.report else None)

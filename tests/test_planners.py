@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ import crane_sim
 from crane_sim.cli import main
 from crane_sim.errors import InfeasibleMotionError
 from crane_sim.io.folders import MANIFEST
-from crane_sim.io.planned import planned_scenario
+from crane_sim.io.planned import planned_scenario, write_plan
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
 from crane_sim.model.parameters import CraneParameters
@@ -85,16 +86,62 @@ def test_optimal_plan_is_faster_and_keeps_the_limits_between_its_samples(
     assert max(uses) == pytest.approx(dense.worst_use, abs=2e-3)
 
 
-def test_waypoints_are_kept_by_the_optimal_plan(heavy) -> None:
-    flat, limits = heavy
-    points = ((5.0, 0.0, -5.0), (4.0, 2.0, -4.0), (3.0, 3.0, -3.5))
-    path = make_path("waypoints", points[0], points[-1], 12.0, 3.0, points=points)
+def test_optimal_plan_recovers_when_a_joint_limit_breaks_between_its_samples() -> None:
+    """Three waypoints high under the girder: the coarse problem lifts the load to the hoist's
+    lower limit (l ≥ 0.3 m) at its samples and 3 cm past it in between. The planner must add
+    samples there and tighten the bound, not fall back to the profile plan."""
+    crane = CraneModel.from_parameters(CraneParameters(load_mass=180.0))
+    flat = FlatMap(crane.system)
+    limits = resolve_limits(
+        Limits(max_swing=0.05, min_tension=200.0, inputs={"M_b": 700.0, "F": 50.0},
+               speeds={"phi": 0.35}), crane.system,
+    )  # fmt: skip
+    points = ((5.0, 0.0, -1.0), (4.5, 1.5, -0.8), (3.5, 2.5, -1.0))
+    path = make_path("waypoints", points[0], points[-1], 8.0, 2.0, points=points)
     profile = plan_profile(flat, path, limits)
-    plan = plan_optimal(flat, path, limits, COARSE, profile=profile)
-    assert plan.duration <= profile.duration
-    spline = plan.path
-    passed = [np.linalg.norm(spline.waypoints - p, axis=1).min() for p in points]
+    options = OptimalOptions(intervals=6, samples_per_interval=4, refinements=6)
+    plan = plan_optimal(flat, path, limits, options, profile=profile)
+    rounds = plan.stats["rounds"]
+    assert rounds[0]["dense_check"].startswith("l = 0.27")  # the breach between samples
+    assert rounds[0]["refinement"]["tightened"]["joints.l"] > 0.02
+    assert rounds[0]["refinement"]["added_samples_s"]
+    assert plan.fallback is None and plan.stats["result"] == "optimal"
+    assert plan.duration < 0.75 * profile.duration
+    assert rounds[-1]["samples"] > rounds[0]["samples"]
+    dense = assess(flat, plan.path, limits, 2e-4)
+    assert dense.feasible and dense.worst_use <= 1.0
+    hoist = flat.system.coordinate_names.index("l")
+    assert dense.motion.q[hoist].min() >= 0.3
+    passed = [np.linalg.norm(plan.path.waypoints - p, axis=1).min() for p in points]
     assert max(passed) < 1e-12  # every waypoint is a node of the planned spline
+
+
+def test_optimal_planner_says_why_it_kept_the_profile_plan(heavy, short_path, profile_plan) -> None:
+    flat, limits = heavy
+    options = OptimalOptions(intervals=6, samples_per_interval=6, max_iter=2)
+    plan = plan_optimal(flat, short_path, limits, options, profile=profile_plan)
+    assert plan.fallback == "IPOPT did not solve the problem (Maximum_Iterations_Exceeded)"
+    assert plan.path == profile_plan.path and plan.stats["result"] == "profile"
+    document = plan.to_dict()
+    assert document["fallback"] == plan.fallback
+    assert document["solver"]["rounds"][0]["return_status"] == "Maximum_Iterations_Exceeded"
+
+
+def test_plan_json_holds_no_infinity(heavy, short_path, profile_plan, tmp_path: Path) -> None:
+    """A statistic that is not finite (a dense check with no motion has worst use ∞) is written
+    as null; plan.json is strict JSON and writing it never fails after the planning is done."""
+    stats = {**profile_plan.stats, "worst_use": float("inf"), "nan": np.float64("nan")}
+    result = replace(profile_plan, stats=stats)
+    base = crane_sim.Scenario(crane=CraneParameters(load_mass=300.0), limits=LIMITS)
+    write_plan(tmp_path / "plan", planned_scenario(base, result), result, None, figures=False)
+
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"plan.json holds {constant}")
+
+    text = (tmp_path / "plan" / "plan.json").read_text(encoding="utf-8")
+    plan = json.loads(text, parse_constant=refuse)
+    assert plan["solver"]["worst_use"] is None and plan["solver"]["nan"] is None
+    assert plan["duration"] == pytest.approx(profile_plan.duration)
 
 
 @pytest.mark.parametrize(

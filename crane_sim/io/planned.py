@@ -9,12 +9,12 @@ spline exactly) and a time step that divides the new duration (the scenario's st
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from crane_sim.io.folders import check_output_folder, staged_folder
+from crane_sim.io.json_write import dumps as json_dumps
 from crane_sim.io.scenario import Scenario, TrajectorySpec
 from crane_sim.io.toml_write import dumps
 from crane_sim.plan.result import PlanResult
@@ -81,7 +81,7 @@ def write_plan(
     }
     with staged_folder(folder, "plan") as staging:
         (staging / "planned.toml").write_text(dumps(data), encoding="utf-8")
-        (staging / "plan.json").write_text(json.dumps(plan, indent=2, allow_nan=False) + "\n")
+        (staging / "plan.json").write_text(json_dumps(plan, indent=2) + "\n", encoding="utf-8")
         if figures:
             _figures(staging, planned, result)
     return Path(folder)

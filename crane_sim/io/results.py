@@ -8,7 +8,6 @@ killed run leaves no half-written folder and never damages an earlier one.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from crane_sim.io.folders import staged_folder
+from crane_sim.io.json_write import dumps
 
 STATE_COLUMNS = ("phi", "s", "l", "theta1", "theta2", "dphi", "ds", "dl", "dtheta1", "dtheta2")
 INPUT_COLUMNS = ("M_b", "F", "M_w")
@@ -76,7 +76,7 @@ class Results:
 
     def write_summary(self, path: Path) -> None:
         """Write the summary as indented JSON."""
-        path.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n")
+        path.write_text(dumps(self.summary, indent=2) + "\n")
 
     def write(self, directory: str | Path, writers: Iterable[Writer] = ()) -> Path:
         """Write trajectory.csv, summary.json and whatever ``writers`` add, all or nothing.

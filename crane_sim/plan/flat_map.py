@@ -96,8 +96,9 @@ class FlatMap:
 
     @cached_property
     def functions(self) -> dict[str, ca.Function]:
-        """casadi Functions: ``kinematics`` (q, v, a, γ..γ⁗) -> (G, Ġ, G̈), ``inputs`` (q, v, a) ->
-        (u, unactuated residual), ``load`` (γ̈) -> (signed tension, swing)."""
+        """casadi Functions: ``kinematics`` (q, v, a, γ..γ⁗) -> (G, Ġ, G̈), ``pose`` (q, γ, γ̈) ->
+        (G, ∂G/∂q), ``inputs`` (q, v, a) -> (u, unactuated residual), ``load`` (γ̈) -> (signed
+        tension, swing)."""
         system = self.system
         twin = symbolic_dynamics(system)
         q, v = twin.q, twin.v
@@ -115,9 +116,8 @@ class FlatMap:
             ca.vertcat(q, v, g[0], g[1], g[2], g[3]),
             ca.vertcat(v, a, g[1], g[2], g[3], g[4]),
         )
-        kinematics = ca.Function(
-            "flat_kinematics", [q, v, a, *g], [residual, first, second, ca.jacobian(residual, q)]
-        )
+        kinematics = ca.Function("flat_kinematics", [q, v, a, *g], [residual, first, second])
+        pose = ca.Function("flat_pose", [q, g[0], g[2]], [residual, ca.jacobian(residual, q)])
         tau = twin.mass_matrix @ a + twin.bias_forces + ca.DM(system.damping) * v
         actuation_t = np.asarray(system.actuation, dtype=float).T  # (nv, n_u)
         pinv = np.linalg.pinv(actuation_t)
@@ -126,13 +126,48 @@ class FlatMap:
         tension = self.load_mass * norm * ca.sign(acc[2])
         swing = ca.atan2(ca.norm_2(acc[:2]), acc[2])
         load = ca.Function("flat_load", [g[2]], [tension, swing])
-        return {"kinematics": kinematics, "inputs": inputs, "load": load}
+        return {"kinematics": kinematics, "pose": pose, "inputs": inputs, "load": load}
 
-    def solve(self, reference: np.ndarray, times: np.ndarray | None = None) -> FlatMotion:
+    def _mapped(self, name: str, count: int) -> ca.Function:
+        """``functions[name]`` mapped over ``count`` samples (kept: building a map costs ms)."""
+        key = (name, count)
+        if key not in self._maps:
+            if len(self._maps) > 64:
+                self._maps.clear()
+            self._maps[key] = self.functions[name].map(count)
+        return self._maps[key]
+
+    @cached_property
+    def _maps(self) -> dict[tuple[str, int], ca.Function]:
+        return {}
+
+    def _newton(
+        self, reference: np.ndarray, q: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Newton on G(q) = 0 from ``q``: the poses, ∂G/∂q (N, nv, nv) and max |G| per sample."""
+        n, nv = reference.shape[-1], self.system.nv
+        pose = self._mapped("pose", n)
+        for _ in range(NEWTON_MAX_ITER):
+            g_val, jac = (np.array(x) for x in pose(q, reference[0], reference[2]))
+            worst = np.abs(g_val).max(axis=0)
+            jac = jac.reshape(nv, n, nv).transpose(1, 0, 2)
+            if worst.max() < NEWTON_TOL:
+                break
+            step = np.linalg.solve(jac, g_val.T[:, :, None])[:, :, 0].T
+            q = q - np.where(np.isfinite(step), step, np.inf)
+        return q, jac, worst
+
+    def solve(
+        self,
+        reference: np.ndarray,
+        times: np.ndarray | None = None,
+        guess: np.ndarray | None = None,
+    ) -> FlatMotion:
         """q, q̇, q̈, u, tension and swing for γ_d and its derivatives ``reference`` (5, 3, N).
 
-        q by Newton on G(q) = 0 at every sample at once (started from the system's rest guess,
-        revolute coordinates unwrapped along the samples); q̇ and q̈ from the linear Ġ = 0, G̈ = 0.
+        q by Newton on G(q) = 0 at every sample at once (started from ``guess``, the poses of a
+        nearby motion (nv, N), else from the system's rest guess; revolute coordinates unwrapped
+        along the samples); q̇ and q̈ from the linear Ġ = 0, G̈ = 0.
 
         Raises:
             InfeasibleMotionError: Newton finds no pose at some sample (the load out of reach);
@@ -141,19 +176,15 @@ class FlatMap:
         n = reference.shape[-1]
         system = self.system
         nv = system.nv
-        kinematics = self.functions["kinematics"].map(n)
+        kinematics = self._mapped("kinematics", n)
         gammas = [reference[k] for k in range(5)]
-        q = np.column_stack([system.rest_guess(reference[0][:, j]) for j in range(n)])
-        zeros = np.zeros((nv, n))
-        for _ in range(NEWTON_MAX_ITER):
-            g_val, _, _, jac = (np.array(x) for x in kinematics(q, zeros, zeros, *gammas))
-            worst = np.abs(g_val).max(axis=0)
-            if worst.max() < NEWTON_TOL:
-                break
-            jac = jac.reshape(nv, n, nv).transpose(1, 0, 2)
-            step = np.linalg.solve(jac, g_val.T[:, :, None])[:, :, 0].T
-            q = q - np.where(np.isfinite(step), step, np.inf)
-        else:
+        worst = np.full(n, np.inf)
+        if guess is not None and guess.shape == (nv, n):
+            q, jac, worst = self._newton(reference, guess)
+        if not worst.max() < NEWTON_TOL:
+            rest = np.column_stack([system.rest_guess(reference[0][:, j]) for j in range(n)])
+            q, jac, worst = self._newton(reference, rest)
+        if not worst.max() < NEWTON_TOL:
             bad = np.flatnonzero(~(worst < NEWTON_TOL))
             j = int(bad[0]) if bad.size else 0
             when = f" at t = {times[j]:.4g} s" if times is not None else f" at sample {j}"
@@ -166,13 +197,13 @@ class FlatMap:
             if _joint_kind_and_axis(system.model.joints[i])[0] == "revolute":
                 idx = system.model.joints[i].idx_v
                 q[idx] = np.unwrap(q[idx])
-        jac = jac.reshape(nv, n, nv).transpose(1, 0, 2)
-        _, rate, _, _ = (np.array(x) for x in kinematics(q, zeros, zeros, *gammas))
+        zeros = np.zeros((nv, n))
+        _, rate, _ = (np.array(x) for x in kinematics(q, zeros, zeros, *gammas))
         dq = -np.linalg.solve(jac, rate.T[:, :, None])[:, :, 0].T
-        _, _, accel, _ = (np.array(x) for x in kinematics(q, dq, zeros, *gammas))
+        _, _, accel = (np.array(x) for x in kinematics(q, dq, zeros, *gammas))
         ddq = -np.linalg.solve(jac, accel.T[:, :, None])[:, :, 0].T
-        u, unactuated = (np.array(x) for x in self.functions["inputs"].map(n)(q, dq, ddq))
-        tension, swing = (np.array(x).ravel() for x in self.functions["load"].map(n)(reference[2]))
+        u, unactuated = (np.array(x) for x in self._mapped("inputs", n)(q, dq, ddq))
+        tension, swing = (np.array(x).ravel() for x in self._mapped("load", n)(reference[2]))
         return FlatMotion(
             q=q, dq=dq, ddq=ddq, u=u, tension=tension, swing=swing, unactuated_residual=unactuated
         )

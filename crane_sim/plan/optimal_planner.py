@@ -15,9 +15,11 @@ kinematics), u(q, q̇, q̈) comes from the twin's M and h, and every limit is a 
                   q within the URDF's joint limits,      a = γ̈ + g ẑ.
 
 The start is the ``profile`` plan (sampled at the nodes). After each solve the plan is checked on
-a 1 ms grid; a limit exceeded between the samples has its bound tightened by the overshoot and the
-problem is solved again. The result is never slower than the ``profile`` plan: if IPOPT cannot
-beat it, the ``profile`` plan is returned and the statistics say so.
+a 1 ms grid; where it breaks a bound between the samples (a limit, a joint limit, a slack rope)
+the worst time of each broken stretch becomes a new sample and the problem is solved again; a
+bound already broken next to a sample is tightened by its overshoot instead. The result is never
+slower than the ``profile`` plan: if IPOPT fails, or cannot beat it within ``refinements``
+re-solves, the ``profile`` plan is returned and the statistics say why (``fallback``).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from crane_sim.plan.assess import LoadPath, assess
+from crane_sim.plan.assess import Assessment, LoadPath, assess
 from crane_sim.plan.flat_map import FlatMap
 from crane_sim.plan.limits import Limit
 from crane_sim.plan.profile_planner import DENSE_STEP, plan_profile
@@ -41,6 +43,10 @@ __all__ = ["OptimalOptions", "plan_optimal"]
 DENSE_ACCEPT = 1.0 - 1e-5
 """A solution is accepted when no limit's use exceeds this on the 1 ms grid. The samples aim at
 PLAN_TARGET = 1 − 1e-4, so the bounds tightened by a dense check land in between at once."""
+NEAR_ACTIVE = 0.98
+"""After a failed dense check, every local peak of a bound used this much gets a sample."""
+JOINT_MARGIN = 1e-6
+"""The samples keep this far [m or rad] inside the URDF's joint limits (IPOPT's own tolerance)."""
 
 
 @dataclass(frozen=True)
@@ -118,9 +124,7 @@ class _Problem:
         self.q, self.v, self.a = (opti.variable(nv, count) for _ in range(3))
         gammas = [points @ ca.DM(basis[k].T) / self.duration**k for k in range(5)]
         functions = flat.functions
-        residual, rate, accel, _ = functions["kinematics"].map(count)(
-            self.q, self.v, self.a, *gammas
-        )
+        residual, rate, accel = functions["kinematics"].map(count)(self.q, self.v, self.a, *gammas)
         opti.subject_to(ca.vec(residual) == 0)
         opti.subject_to(ca.vec(rate) == 0)
         opti.subject_to(ca.vec(accel) == 0)
@@ -147,11 +151,12 @@ class _Problem:
         opti.subject_to(acc[2, :] > 0)  # the rope pulls
         model = system.model
         lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+        self.joint_margin = opti.parameter(nv)  # tightened when a joint limit breaks at a sample
         for i in range(nv):
             if np.isfinite(lower[i]):
-                opti.subject_to(self.q[i, :] >= lower[i])
+                opti.subject_to(self.q[i, :] >= lower[i] + self.joint_margin[i])
             if np.isfinite(upper[i]):
-                opti.subject_to(self.q[i, :] <= upper[i])
+                opti.subject_to(self.q[i, :] <= upper[i] - self.joint_margin[i])
         opti.subject_to(self.duration >= 1e-2)
         opti.minimize(self.duration)
         opti.solver(
@@ -171,10 +176,11 @@ class _Problem:
         opti.set_initial(self.v, motion.dq)
         opti.set_initial(self.a, motion.ddq)
 
-    def set_scale(self, scales: dict[str, float]) -> None:
-        """Bound of each limit as a fraction of its value (tightened after a dense check)."""
+    def set_bounds(self, bounds: _Bounds) -> None:
+        """Each limit as a fraction of its value and the joint margins (tightened by refinement)."""
         for key, (parameter, _) in self.bounds.items():
-            self.opti.set_value(parameter, scales[key])
+            self.opti.set_value(parameter, bounds.scales[key])
+        self.opti.set_value(self.joint_margin, bounds.joint_margins)
 
     def solve(self) -> tuple[TimedSpline | None, dict[str, Any]]:
         """Solve; the node path and IPOPT's statistics (None when IPOPT did not succeed)."""
@@ -202,6 +208,80 @@ class _Problem:
         return TimedSpline(points=tuple(map(tuple, points.T)), times=tuple(self.nodes * duration))
 
 
+@dataclass
+class _Bounds:
+    """What the samples are held to: limit fractions (of each bound) and joint-limit margins."""
+
+    scales: dict[str, float]
+    joint_margins: np.ndarray
+
+
+def _local_maxima(series: np.ndarray, level: float) -> np.ndarray:
+    """Indices of the local maxima of ``series`` above ``level``."""
+    inner = (series[1:-1] >= series[:-2]) & (series[1:-1] >= series[2:]) & (series[1:-1] > level)
+    return np.flatnonzero(inner) + 1
+
+
+def _near_active_times(flat: FlatMap, check: Assessment) -> np.ndarray:
+    """Times [s] of the local peaks of every bound the motion comes close to (a limit used
+    ≥ NEAR_ACTIVE, a joint within 1 − NEAR_ACTIVE of its range from its limit): where the next
+    solution, which moves a little, would break it first."""
+    motion, t = check.motion, check.t
+    if motion is None:
+        return np.zeros(0)
+    found = []
+    for limit, values in zip(check.limits, check.series().values(), strict=True):
+        with np.errstate(divide="ignore"):
+            use = limit.bound / values if limit.is_lower else np.abs(values) / limit.bound
+        found.append(t[_local_maxima(np.where(np.isfinite(use), use, 0.0), NEAR_ACTIVE)])
+    model = flat.system.model
+    lower = np.asarray(model.lowerPositionLimit)[:, None]
+    upper = np.asarray(model.upperPositionLimit)[:, None]
+    span = np.where(np.isfinite(upper - lower), upper - lower, np.inf)
+    near = 1.0 - np.minimum(motion.q - lower, upper - motion.q) / span
+    found += [t[_local_maxima(row, NEAR_ACTIVE)] for row in near]
+    return np.concatenate(found)
+
+
+def _refine(
+    flat: FlatMap, check: Assessment, samples: np.ndarray, bounds: _Bounds
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """Recover from a dense check that failed: a new sample where a broken stretch peaks between
+    the samples, and the broken bound tightened by its overshoot (so that the next solution,
+    which moves the peak a little, keeps it there too).
+
+    Returns the refined samples and what was done (for the statistics).
+    """
+    duration, names = float(check.t[-1]), flat.system.coordinate_names
+    close = 0.5 * DENSE_STEP / duration  # a sample this near (as a fraction of τ) already sees it
+    added: list[float] = []
+    overshoot: dict[str, float] = {}
+    candidates = [v.time / duration for v in check.violations]
+    candidates += list(_near_active_times(flat, check) / duration)
+    for x in candidates:
+        if not np.isfinite(x):  # no pose, time unknown: sample everything twice as densely
+            added.extend(0.5 * (samples[1:] + samples[:-1]))
+        elif np.min(np.abs(np.concatenate([samples, added]) - x)) > close:
+            added.append(float(x))
+    for violation in check.violations:
+        overshoot[violation.what] = max(overshoot.get(violation.what, 0.0), violation.excess)
+    tightened: dict[str, float] = {}
+    for what, excess in overshoot.items():
+        if what in bounds.scales:
+            bounds.scales[what] *= PLAN_TARGET / (DENSE_ACCEPT + excess)
+            tightened[what] = bounds.scales[what]
+        elif what.startswith("joints."):
+            i = names.index(what.removeprefix("joints."))
+            bounds.joint_margins[i] += excess
+            tightened[what] = float(bounds.joint_margins[i])
+    action: dict[str, Any] = {}
+    if added:
+        action["added_samples_s"] = sorted(round(x * duration, 4) for x in added)
+    if tightened:
+        action["tightened"] = tightened
+    return np.unique(np.concatenate([samples, added])), action
+
+
 def plan_optimal(
     flat: FlatMap,
     path: LoadPath,
@@ -212,54 +292,68 @@ def plan_optimal(
     """Minimum-time rest-to-rest motion keeping every limit (use ≤ PLAN_TARGET on a 1 ms grid).
 
     ``profile`` is the ``profile`` plan of the same request (computed when not given): the start
-    of the optimisation and the answer when the optimiser cannot beat it.
+    of the optimisation and the answer when the optimiser cannot beat it. ``stats["rounds"]``
+    lists every solve (IPOPT's status, the duration, the dense check, the refinement that
+    followed); ``stats["fallback"]`` is None or why the ``profile`` plan was kept.
     """
     options = options or OptimalOptions()
     start = time.perf_counter()
     profile = profile or plan_profile(flat, path, limits)
     nodes, fixed = _node_fractions(path, profile, options.intervals)
     planned = profile.path
-    initial = TimedSpline(
+    guess = TimedSpline(
         points=tuple(map(tuple, planned.reference(nodes * planned.duration)[0].T)),
         times=tuple(nodes * planned.duration),
     )
-    fixed_points = np.array(initial.points).T[:, fixed]
+    fixed_points = np.array(guess.points).T[:, fixed]
     samples = np.linspace(0.0, 1.0, options.intervals * options.samples_per_interval + 1)
-    problem = _Problem(flat, nodes, fixed, fixed_points, samples, limits, options)
-    scales = {limit.key: PLAN_TARGET for limit in limits}
-    problem.warm_start(initial)
-    solves: list[dict[str, Any]] = []
-    best: tuple[TimedSpline, Any] | None = None
+    bounds = _Bounds(
+        {limit.key: PLAN_TARGET for limit in limits}, np.full(flat.system.nv, JOINT_MARGIN)
+    )
+    rounds: list[dict[str, Any]] = []
+    best: tuple[TimedSpline, Assessment] | None = None
+    problem: _Problem | None = None
+    fallback = None
     for _ in range(options.refinements + 1):
-        problem.set_scale(scales)
+        if problem is None or problem.samples.size != samples.size:
+            problem = _Problem(flat, nodes, fixed, fixed_points, samples, limits, options)
+        problem.set_bounds(bounds)
+        problem.warm_start(guess)
         candidate, info = problem.solve()
-        solves.append(info)
+        info["samples"] = int(samples.size)
+        rounds.append(info)
         if candidate is None:
+            fallback = f"IPOPT did not solve the problem ({info['return_status']})"
             break
         check = assess(flat, candidate, limits, DENSE_STEP, DENSE_ACCEPT)
-        info["duration"] = candidate.duration
-        info["dense_worst_use"] = check.worst_use
+        info["duration_s"] = candidate.duration
+        info["dense_check"] = check.reason or "keeps every limit"
         if check.feasible:
             best = (candidate, check)
             break
-        if check.report is None:
-            break
-        for key, c in check.report.checks.items():  # tighten what the dense grid exceeded
-            if c["use"] is not None and c["use"] > PLAN_TARGET:
-                scales[key] *= PLAN_TARGET / c["use"]
-        problem.warm_start(candidate)
+        samples, info["refinement"] = _refine(flat, check, samples, bounds)
+        guess = candidate
+    else:
+        fallback = (
+            f"the plan still breaks a bound between its samples after {options.refinements} "
+            f"refinements: {rounds[-1]['dense_check']}"
+        )
     stats: dict[str, Any] = {
         "solver": "casadi Opti + IPOPT",
         "nodes": int(nodes.size),
         "free_nodes": int((~fixed).sum()),
         "samples": int(samples.size),
-        "solves": solves,
+        "rounds": rounds,
         "profile_duration_s": profile.duration,
     }
-    if best is None or best[0].duration >= profile.duration:
-        stats["result"] = "profile plan kept: the optimiser did not find a faster feasible motion"
-        stats["wall_time_s"] = time.perf_counter() - start
-        return PlanResult("optimal", profile.path, profile.assessment, stats)
-    stats["result"] = "optimal"
+    if best is not None and best[0].duration >= profile.duration:
+        fallback = (
+            f"the optimiser's motion ({best[0].duration:.4f} s) is not faster than the profile plan"
+        )
+    stats["result"] = "profile" if fallback else "optimal"
+    stats["fallback"] = fallback
     stats["wall_time_s"] = time.perf_counter() - start
+    if fallback:
+        return PlanResult("optimal", profile.path, profile.assessment, stats)
+    assert best is not None
     return PlanResult("optimal", best[0], best[1], stats)

@@ -9,6 +9,7 @@ halving, then bisect on the flatness map (exact) to ``tol`` seconds.
 
 from __future__ import annotations
 
+import math
 import time
 
 from crane_sim.errors import InfeasibleMotionError
@@ -23,6 +24,8 @@ __all__ = ["plan_profile"]
 DURATION_TOL = 1e-3
 #: Grid step of the bisection's checks and of the final dense check [s].
 SEARCH_STEP, DENSE_STEP = 5e-3, 1e-3
+#: Grid sizes of the checks are multiples of this many samples.
+BLOCK = 256
 #: Bracketing gives up past this many doublings or halvings.
 MAX_BRACKET = 12
 
@@ -43,11 +46,20 @@ def plan_profile(
     start = time.perf_counter()
     check_requestable(flat, path, limits)
     evaluations = 0
+    last: Assessment | None = None
 
     def check(duration: float, step: float = SEARCH_STEP) -> Assessment:
-        nonlocal evaluations
+        """The path in ``duration`` on a grid of ``step`` at most, rounded to a whole number of
+        SEARCH_STEP-sample blocks so that consecutive checks share it (the last poses start
+        Newton)."""
+        nonlocal evaluations, last
         evaluations += 1
-        return assess(flat, path.with_duration(duration), limits, min(step, duration / 200), target)
+        count = max(200, math.ceil(duration / step / BLOCK) * BLOCK)
+        last = assess(
+            flat, path.with_duration(duration), limits, duration / count, target,
+            last.motion if last is not None else None,
+        )  # fmt: skip
+        return last
 
     low = high = path.duration
     if check(high).feasible:

@@ -37,8 +37,14 @@ class PlanResult:
         """τ of the plan [s]."""
         return float(self.path.duration)
 
+    @property
+    def fallback(self) -> str | None:
+        """Why the ``optimal`` planner returned the ``profile`` plan instead (None: it did not)."""
+        return self.stats.get("fallback")
+
     def to_dict(self) -> dict[str, Any]:
-        """plan.json's planning part: duration, active limits, every limit's margin, statistics."""
+        """plan.json's planning part: duration, active limits, every limit's margin, what fell back
+        (None, or why the optimal planner kept the profile plan), solver statistics."""
         report = self.assessment.report
         checks = {} if report is None else report.checks
         margins = {key: None if c["use"] is None else 1.0 - c["use"] for key, c in checks.items()}
@@ -51,5 +57,6 @@ class PlanResult:
             "active_limits": active,
             "margins": margins,
             "limits": checks,
+            "fallback": self.fallback,
             "solver": self.stats,
         }

@@ -33,6 +33,7 @@ from typing import Any
 
 from crane_sim.checks import check_keys, show
 from crane_sim.errors import ScenarioError
+from crane_sim.io.json_write import jsonable
 from crane_sim.io.scenario import (
     DERIVED_KEYS,
     SCENARIOS_DIR,
@@ -74,19 +75,6 @@ def format_value(value: Any) -> str:
     if isinstance(value, str):
         return value
     return json.dumps(jsonable(value), separators=(",", ":"), ensure_ascii=False)
-
-
-def jsonable(obj: Any) -> Any:
-    """Tuples to lists, non-finite floats to None, paths to strings (recursively)."""
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def check_swept_key(key: Any, where: str) -> None:
