@@ -673,7 +673,11 @@ def _folder_name(name: str) -> str:
 
 
 _WRITERS = {
-    "figures": ("crane_sim.io.plots", "write_figures", {}, "--no-figures", "figures"),
+    # figures: two processes drawing half of them each (a maneuver's four figures take ~1.5 s)
+    "figures 1/2": ("crane_sim.io.plots", "write_figures", {"share": (0, 2)}, "--no-figures",
+                    "figures"),
+    "figures 2/2": ("crane_sim.io.plots", "write_figures", {"share": (1, 2)}, "--no-figures",
+                    "figures"),
     # spawn=False: the writer runs in Results.write's staging folder, which is renamed into place
     # afterwards, so a viewer started then would be pointed at a vanishing path; --spawn opens
     # the final DIR/recording.rrd once the folder is in place (_run).
@@ -685,11 +689,11 @@ _WRITERS = {
 
 def _start_writers(args: argparse.Namespace) -> list[tuple[str, ForkedWriter]]:
     """The figure and recording writers the run asks for, each forked in its own process now."""
-    skip = {"figures": args.no_figures, "recording": args.no_rerun}
+    skip = {"--no-figures": args.no_figures, "--no-rerun": args.no_rerun}
     return [
         (name, ForkedWriter(module, function, **kwargs))
-        for name, (module, function, kwargs, _, _) in _WRITERS.items()
-        if not skip[name]
+        for name, (module, function, kwargs, flag, _) in _WRITERS.items()
+        if not skip[flag]
     ]
 
 

@@ -76,6 +76,17 @@ def test_figures_closed_loop(closed_loop: Results, tmp_path: Path) -> None:
         check_png(path)
 
 
+def test_figure_shares_split_the_figures_between_processes() -> None:
+    """write_figures(share=(k, n)): n processes draw disjoint parts of a run's figures, in order."""
+    figures = [plots.fig3_profile, plots.fig4_paths, plots.fig5_motion, plots.fig_limits,
+               plots.fig6_closed_loop, plots.error_figure]  # fmt: skip
+    shares = [plots._share(figures, k, 2) for k in range(2)]
+    assert sorted(map(id, shares[0] + shares[1])) == sorted(map(id, figures))
+    assert all(part == sorted(part, key=figures.index) for part in shares)
+    assert {len(part) for part in shares} == {3}
+    assert plots._share(figures, 0, 1) == figures
+
+
 def test_gain_study(results: Results, closed_loop: Results, tmp_path: Path) -> None:
     cases = [("β = 10", closed_loop), ("β = 30", closed_loop)]
     check_png(plots.write_gain_study(cases, tmp_path, "fig7_gain_study"))

@@ -20,7 +20,7 @@ imported, so no display is needed and the backend of an interactive session is l
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -388,8 +388,12 @@ def fig_limits(results: Results, folder: Path) -> Path:
     return limits_figure(results.t, _limit_series(results), checks, title, folder / "limits.png")
 
 
-def write_figures(results: Results, folder: Path) -> list[Path]:
-    """Write the run's figures into ``folder / "figures"`` (created) and return their paths."""
+def write_figures(results: Results, folder: Path, share: tuple[int, int] = (0, 1)) -> list[Path]:
+    """Write the run's figures into ``folder / "figures"`` (created) and return their paths.
+
+    ``share = (k, n)`` writes only the k-th of n shares of similar drawing cost, so n processes
+    can draw one run's figures in parallel; the default (0, 1) writes them all.
+    """
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
     writers = [fig3_profile] if _has_profile(results) else []
@@ -400,7 +404,24 @@ def write_figures(results: Results, folder: Path) -> list[Path]:
         writers.append(fig6_closed_loop)
     if _has(results, ERROR_COLUMNS):
         writers.append(error_figure)
-    return [writer(results, out) for writer in writers]
+    return [writer(results, out) for writer in _share(writers, *share)]
+
+
+_DRAWING_COST = {"fig3_profile": 5, "fig4_paths": 5, "fig5_motion": 8, "fig_limits": 8,
+                 "fig6_closed_loop": 6, "error_figure": 3}  # fmt: skip
+"""Relative drawing time of each figure (about its number of panels; the 3D view counts more)."""
+
+
+def _share(writers: list[Callable], k: int, n: int) -> list[Callable]:
+    """The figures of share k of n, in their order: the costliest first to the least loaded share."""
+    if not 0 <= k < n:
+        raise ValueError(f"share must be (k, n) with 0 <= k < n, got ({k}, {n})")
+    loads = [0] * n
+    owner = {}
+    for writer in sorted(writers, key=lambda w: -_DRAWING_COST.get(w.__name__, 5)):
+        owner[writer] = loads.index(min(loads))
+        loads[owner[writer]] += _DRAWING_COST.get(writer.__name__, 5)
+    return [writer for writer in writers if owner[writer] == k]
 
 
 def write_gain_study(
