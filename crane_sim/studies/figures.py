@@ -23,6 +23,8 @@ __all__ = ["MAX_CURVES", "write_distributions"]
 MAX_CURVES = 10
 PANEL_SIZE = (4.2, 2.9)
 NCOLS = 3
+TITLE_HEIGHT = 0.5
+"""Height [inch] kept free above the panels for the figure's title."""
 
 
 def write_distributions(groups: dict[str, Sequence[Row]], folder: Path, name: str) -> Path | None:
@@ -44,7 +46,8 @@ def write_distributions(groups: dict[str, Sequence[Row]], folder: Path, name: st
         return None
     rows_needed = math.ceil(len(panels) / NCOLS)
     ncols = min(NCOLS, len(panels))
-    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * rows_needed + 0.6))
+    height = PANEL_SIZE[1] * rows_needed + TITLE_HEIGHT
+    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, height))
     axes = fig.subplots(rows_needed, ncols, squeeze=False)
     for ax, (merit, curves) in zip(axes.flat, panels, strict=False):
         for label, values in curves:
@@ -53,6 +56,7 @@ def write_distributions(groups: dict[str, Sequence[Row]], folder: Path, name: st
         ax.set_xlabel(f"{merit.label} [{merit.unit}]" if merit.unit != "1" else merit.label)
         ax.set_ylabel("fraction of cases")
         ax.set_ylim(0.0, 1.02)
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
         ax.grid(True, alpha=0.35, linewidth=0.6)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
@@ -60,7 +64,7 @@ def write_distributions(groups: dict[str, Sequence[Row]], folder: Path, name: st
         axes.flat[0].legend(fontsize="x-small", loc="lower right")
     count = sum(1 for row in every if row["status"] == "ok")
     fig.suptitle(f"{name}: distributions over {count} ok cases (empirical CDF)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - TITLE_HEIGHT / height))
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}_distributions.png"
