@@ -6,7 +6,8 @@ Part 1, engine overhead (a tiny closed-loop case: the perturbed scenario shorten
 - the cases run one after the other in this process with ``run_case`` (the baseline: no engine);
 - the same cases through the engine on one embedded worker (submission window, pickling of the
   scenario, scheduling, transfer of the outcome, a row appended to the part file per case);
-- no-op tasks through the same cluster (the floor of Dask's own per-task cost).
+- no-op tasks through the same cluster, one at a time (Dask's round-trip latency, which the
+  engine's window of submitted cases hides).
 
 Overhead per case = (engine wall − Σ case wall times on the worker) / cases.
 
@@ -107,7 +108,8 @@ def engine_overhead(count: int) -> None:
     )
     print(
         f"engine overhead per case:                {overhead * 1e3:7.2f} ms "
-        f"({overhead / per_case:.1%} of a tiny case; no-op floor {noop * 1e3:.2f} ms)"
+        f"({overhead / per_case:.1%} of a tiny case; the window of submitted cases hides the "
+        f"round trip)"
     )
     same = all(
         a.figures == b.figures and a.status == b.status
