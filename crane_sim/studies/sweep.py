@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import sys
 import tempfile
 import time
@@ -279,7 +280,8 @@ def run_sweep(
         sweep: the sweep; all its cases are validated before the first one runs.
         out: the output folder, written at the end (all or nothing); its cases are kept in
             ``out.partial/`` while the sweep runs. None: nothing written.
-        workers: processes of the embedded LocalCluster (default: the number of CPUs).
+        workers: processes of the embedded LocalCluster (default: the number of CPUs; never more
+            than the cases to run).
         scheduler: ``tcp://host:port`` of a running Dask scheduler to use instead.
         resume: continue the interrupted sweep kept in ``out.partial/`` (only missing cases run).
         keep_runs: also write each case's trajectory.csv and summary.json to ``out/cases/``.
@@ -361,8 +363,9 @@ def _run_missing(
     """Run the ``missing`` cases, appending each to ``store``; (worker threads, dashboard URL)."""
     total = len(sweep)
     by_index = {case.index: case for case in missing}
+    processes = min(workers or os.cpu_count() or 1, len(missing))  # no idle workers to start
     try:
-        with dask_cluster(workers, scheduler) as cluster:
+        with dask_cluster(processes, scheduler) as cluster:
             where = "embedded LocalCluster" if cluster.embedded else "Dask scheduler"
             say(
                 f"{where} at {cluster.address}, {cluster.workers} worker"
