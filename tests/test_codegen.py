@@ -118,6 +118,33 @@ def test_an_unusable_cache_builds_in_a_temporary_folder(tmp_path, where) -> None
     assert blocker.read_text() == "a file, not a folder"
 
 
+@pytest.fixture
+def read_only_folder(tmp_path: Path):
+    """An empty folder nobody can write in: immutable for root (chattr +i), mode 555 otherwise."""
+    folder = tmp_path / "read_only_cache"
+    folder.mkdir()
+    immutable = os.geteuid() == 0
+    if immutable:
+        done = subprocess.run(["chattr", "+i", str(folder)], capture_output=True, check=False)
+        if done.returncode != 0:
+            pytest.skip("running as root without chattr: no folder can be made read-only")
+    else:
+        folder.chmod(0o555)
+    yield folder
+    if immutable:
+        subprocess.run(["chattr", "-i", str(folder)], check=True)
+    else:
+        folder.chmod(0o755)
+
+
+def test_a_read_only_empty_cache_builds_in_a_temporary_folder(read_only_folder) -> None:
+    backend, z, warnings = child(read_only_folder)
+    assert backend == "native"
+    np.testing.assert_allclose(z, EXPECTED)
+    assert len(warnings) == 1 and "not a writable folder" in warnings[0]
+    assert list(read_only_folder.iterdir()) == []
+
+
 def test_a_truncated_crane_library_with_no_compiler_runs_on_python(tmp_path) -> None:
     """The crane's kernels damaged and no way to rebuild them: the run still works (one warning)."""
     cache = Path(os.environ.get("CRANE_SIM_CACHE", tmp_path / "unused"))
