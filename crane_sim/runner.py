@@ -108,15 +108,20 @@ def _swing(crane: CraneModel, q: np.ndarray) -> np.ndarray:
     return rope_swing(crane.system, crane.to_pin(q))
 
 
-def preflight(scenario: Scenario, crane: CraneModel | None = None) -> None:
+def preflight(
+    scenario: Scenario,
+    crane: CraneModel | None = None,
+    path: tuple[np.ndarray, np.ndarray] | None = None,
+) -> None:
     """Can the crane follow the path at all? The closed form answers exactly and fast.
 
+    ``path`` is the scenario's (t, reference) when the caller has it already.
     Raises InfeasibleMotionError naming the first time of a slack rope, a load above the girder
     or a coordinate outside its joint limits, before any DAE solver can diverge on such a path.
     """
     crane = crane or CraneModel.from_parameters(scenario.crane)
     resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
-    t, reference = reference_path(scenario)
+    t, reference = path if path is not None else reference_path(scenario)
     FlatnessSolver(crane).motion(t, reference)
     if scenario.plant is not None:
         real = plant_crane(scenario)
@@ -155,7 +160,7 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
             "max_unactuated_residual": float(np.abs(flat.unactuated_residual).max()),
         }
     else:
-        preflight(scenario, crane)
+        preflight(scenario, crane, (t, reference))
         options = ServoOptions(
             order=solver_spec.bdf_order, dt=solver_spec.dt, tol=solver_spec.tol,
             max_iter=solver_spec.max_iter,
