@@ -33,17 +33,10 @@ from crane_sim.io.folders import (
     claim_folder,
 )
 from crane_sim.io.forked import ForkedWriter, as_writer
-from crane_sim.io.scenario import (
-    SCENARIOS_DIR,
-    SOLVER_METHODS,
-    Scenario,
-    load_scenario,
-    resolve_scenario,
-    shipped_scenarios,
-)
 
 if TYPE_CHECKING:
     from crane_sim.io.results import Results
+    from crane_sim.io.scenario import SCENARIOS_DIR, Scenario, resolve_scenario
     from crane_sim.runner import StoppedRunError
 
 __all__ = ["SCENARIOS_DIR", "build_parser", "main", "resolve_scenario"]
@@ -162,6 +155,8 @@ def _positive_seconds(text: str) -> float:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``crane-sim`` argument parser with its three subcommands."""
+    from crane_sim.io.scenario import SCENARIOS_DIR, SOLVER_METHODS
+
     formatter = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(
         prog=PROG, description=DESCRIPTION, epilog=EPILOG, formatter_class=formatter
@@ -389,6 +384,8 @@ def _version() -> str:
 
 
 def _load(args: argparse.Namespace) -> Scenario:
+    from crane_sim.io.scenario import load_scenario, resolve_scenario
+
     args.source = resolve_scenario(args.scenario)
     return load_scenario(args.source)
 
@@ -399,6 +396,8 @@ def _load(args: argparse.Namespace) -> Scenario:
 
 
 def _cmd_list(args: argparse.Namespace, out: TextIO) -> int:
+    from crane_sim.io.scenario import SCENARIOS_DIR, load_scenario, shipped_scenarios
+
     rows: list[tuple[str, str]] = []
     for path in shipped_scenarios():
         try:
@@ -458,7 +457,7 @@ def _solver_line(scenario: Scenario) -> str:
 
 
 def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
-    writers = _start_writers(args)  # forked now: their imports overlap loading and solving
+    writers = _start_writers(args, getattr(args, "early_writers", {}))
     try:
         return _run(args, out, writers)
     finally:
@@ -467,6 +466,8 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _run(args: argparse.Namespace, out: TextIO, writers: list[tuple[str, ForkedWriter]]) -> int:
+    from crane_sim.io.scenario import load_scenario, resolve_scenario
+
     source = args.source = resolve_scenario(args.scenario)
     scenario = load_scenario(source)
     given = {name: value for name, value in (("dt", args.dt), ("method", args.method)) if value}
@@ -687,14 +688,41 @@ _WRITERS = {
 """Output name -> (module, function, keyword arguments, flag that skips it, what it writes)."""
 
 
-def _start_writers(args: argparse.Namespace) -> list[tuple[str, ForkedWriter]]:
-    """The figure and recording writers the run asks for, each forked in its own process now."""
+def _start_writers(
+    args: argparse.Namespace, early: dict[str, ForkedWriter]
+) -> list[tuple[str, ForkedWriter]]:
+    """The figure and recording writers the run asks for, each forked in its own process.
+
+    ``early`` are writers :func:`main` forked before parsing (guessing from the raw arguments);
+    those the run does not ask for are cancelled, those it asks for and lacks are forked now.
+    """
     skip = {"--no-figures": args.no_figures, "--no-rerun": args.no_rerun}
-    return [
-        (name, ForkedWriter(module, function, **kwargs))
+    writers = []
+    for name, (module, function, kwargs, flag, _) in _WRITERS.items():
+        writer = early.pop(name, None)
+        if skip[flag]:
+            if writer is not None:
+                writer.cancel()
+            continue
+        writers.append((name, writer or ForkedWriter(module, function, **kwargs)))
+    for writer in early.values():
+        writer.cancel()
+    return writers
+
+
+def _early_writers(argv: Sequence[str]) -> dict[str, ForkedWriter]:
+    """For ``run``, the writers forked before anything is imported, so that their own imports
+    (matplotlib, rerun: longer than loading crane_sim and solving) start at once. A guess from
+    the raw arguments (an abbreviated flag is also seen); :func:`_start_writers` corrects it."""
+    if not argv or argv[0] != "run":
+        return {}
+    given = {flag for arg in argv[1:] for flag in ("--no-figures", "--no-rerun")
+             if len(arg) > len("--no-") and flag.startswith(arg)}  # fmt: skip
+    return {
+        name: ForkedWriter(module, function, **kwargs)
         for name, (module, function, kwargs, flag, _) in _WRITERS.items()
-        if not skip[flag]
-    ]
+        if flag not in given
+    }
 
 
 def _check_writer(name: str, writer: ForkedWriter) -> None:
@@ -840,6 +868,16 @@ def main(argv: list[str] | None = None) -> int:
     """Run the ``crane-sim`` command line with ``argv`` (default: sys.argv[1:]); the exit code."""
     _tolerant(sys.stdout)
     _tolerant(sys.stderr)
+    argv = sys.argv[1:] if argv is None else argv
+    early = _early_writers(argv)  # forked first: their imports overlap everything below
+    try:
+        return _main(argv, early)
+    finally:
+        for writer in early.values():
+            writer.cancel()
+
+
+def _main(argv: list[str], early: dict[str, ForkedWriter]) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -847,6 +885,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("--spawn opens the recording, so it cannot be combined with --no-rerun")
     except SystemExit as exc:  # --help, --version or a usage error (argparse printed it)
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
+    args.early_writers = early
     try:
         with _terminate_as_interrupt():
             return args.handler(args, sys.stdout)
@@ -864,6 +903,15 @@ def _message(exc: CraneSimError, source: Path | None) -> str:
     if source is None or isinstance(exc, OutputFolderError) or message.startswith(str(source)):
         return message
     return f"{source}: {message}"
+
+
+def __getattr__(name: str) -> Any:
+    """SCENARIOS_DIR and resolve_scenario, from the scenario schema (imported on first use)."""
+    if name in ("SCENARIOS_DIR", "resolve_scenario"):
+        from crane_sim.io import scenario
+
+        return getattr(scenario, name)
+    raise AttributeError(f"module 'crane_sim.cli' has no attribute {name!r}")
 
 
 if __name__ == "__main__":  # pragma: no cover
