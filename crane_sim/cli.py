@@ -674,11 +674,9 @@ def _folder_name(name: str) -> str:
 
 
 _WRITERS = {
-    # figures: two processes drawing half of them each (a maneuver's four figures take ~1.5 s)
-    "figures 1/2": ("crane_sim.io.plots", "write_figures", {"share": (0, 2)}, "--no-figures",
-                    "figures"),
-    "figures 2/2": ("crane_sim.io.plots", "write_figures", {"share": (1, 2)}, "--no-figures",
-                    "figures"),
+    # two processes draw the figures (forked by write_figures once matplotlib is imported)
+    "figures": ("crane_sim.io.plots", "write_figures", {"processes": 2}, "--no-figures",
+                "figures"),
     # spawn=False: the writer runs in Results.write's staging folder, which is renamed into place
     # afterwards, so a viewer started then would be pointed at a vanishing path; --spawn opens
     # the final DIR/recording.rrd once the folder is in place (_run).
@@ -711,11 +709,13 @@ def _start_writers(
 
 
 def _early_writers(argv: Sequence[str]) -> dict[str, ForkedWriter]:
-    """For ``run``, the writers forked before anything is imported, so that their own imports
-    (matplotlib, rerun: longer than loading crane_sim and solving) start at once. A guess from
-    the raw arguments (an abbreviated flag is also seen); :func:`_start_writers` corrects it."""
+    """For ``run``, the writers forked before the arguments are parsed, so that their own imports
+    (matplotlib, rerun: longer than the solve) overlap the rest. A guess from the raw arguments
+    (an abbreviated flag is also seen); :func:`_start_writers` corrects it."""
     if not argv or argv[0] != "run":
         return {}
+    import crane_sim.runner  # noqa: F401 — what the writers need too: imported once, shared by them
+
     given = {flag for arg in argv[1:] for flag in ("--no-figures", "--no-rerun")
              if len(arg) > len("--no-") and flag.startswith(arg)}  # fmt: skip
     return {

@@ -70,7 +70,7 @@ def test_figures_open_loop(results: Results, tmp_path: Path) -> None:
 
 
 def test_figures_closed_loop(closed_loop: Results, tmp_path: Path) -> None:
-    paths = plots.write_figures(closed_loop, tmp_path)
+    paths = plots.write_figures(closed_loop, tmp_path, processes=2)  # half drawn by a child
     assert [p.name for p in paths] == [*OPEN_LOOP_FIGURES, *CLOSED_LOOP_FIGURES]
     for path in paths:
         check_png(path)

@@ -3,8 +3,8 @@
 Importing matplotlib (~0.35 s) or rerun (~0.4 s) takes longer than solving a maneuver. A
 :class:`ForkedWriter` forks at once; the child imports the writer's module and waits. ``send``
 gives it the results and the folder (pickled through a pipe) and returns at once, so several
-writers draw in parallel; ``wait`` returns when the child has written, and raises the child's
-error (a :class:`CraneSimError` as itself, anything else as a RuntimeError naming it).
+writers draw in parallel; ``wait`` returns what the writer returned when the child has written,
+and raises the child's error (a :class:`CraneSimError` as itself, anything else as a RuntimeError naming it).
 
 Where ``os.fork`` does not exist, the writer runs in this process when waited for. Children end
 with ``os._exit``: they never run this process's exit handlers or flush its buffers.
@@ -49,8 +49,7 @@ def _child(module: str, function: str, kwargs: dict[str, Any], inbox: int, outbo
         if not data:  # the parent gave up (bad input, failed solve, Ctrl-C): nothing to write
             return
         results, folder = pickle.loads(data)
-        writer(results, folder, **kwargs)
-        _write_all(outbox, _DONE)
+        _write_all(outbox, _DONE + pickle.dumps(writer(results, folder, **kwargs)))
     except BaseException as exc:  # every failure goes back to the parent, as itself if it can
         try:
             payload = pickle.dumps(exc)
@@ -113,20 +112,20 @@ class ForkedWriter:
                 _write_all(self._inbox, pickle.dumps((results, folder)))
         self._close_inbox()
 
-    def wait(self) -> None:
-        """Return when the child has written; raise its error."""
+    def wait(self) -> Any:
+        """The writer's return value, when the child has written; raise its error."""
         if self._pid is None:
-            if self._payload is not None:
-                writer = getattr(importlib.import_module(self.module), self.function)
-                writer(*self._payload, **self.kwargs)
-            return
+            if self._payload is None:
+                return None
+            writer = getattr(importlib.import_module(self.module), self.function)
+            return writer(*self._payload, **self.kwargs)
         status = self._status_byte()
         if status == _READY:
             status = os.read(self._outbox, 1) or _FAILED
-        detail = _read_all(self._outbox) if status == _FAILED else b""
+        detail = _read_all(self._outbox) if status in (_DONE, _FAILED) else b""
         self._reap()
         if status == _DONE:
-            return
+            return pickle.loads(detail)
         try:
             error = pickle.loads(detail) if detail else None
         except Exception:

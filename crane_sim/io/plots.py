@@ -29,6 +29,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from crane_sim.io.forked import ForkedWriter
 from crane_sim.io.results import CLOSED_LOOP_COLUMNS, Results
 from crane_sim.plan.paths import RestToRestProfile
 
@@ -388,11 +389,14 @@ def fig_limits(results: Results, folder: Path) -> Path:
     return limits_figure(results.t, _limit_series(results), checks, title, folder / "limits.png")
 
 
-def write_figures(results: Results, folder: Path, share: tuple[int, int] = (0, 1)) -> list[Path]:
+def write_figures(
+    results: Results, folder: Path, share: tuple[int, int] = (0, 1), processes: int = 1
+) -> list[Path]:
     """Write the run's figures into ``folder / "figures"`` (created) and return their paths.
 
-    ``share = (k, n)`` writes only the k-th of n shares of similar drawing cost, so n processes
-    can draw one run's figures in parallel; the default (0, 1) writes them all.
+    ``processes > 1`` draws them in that many processes at once (forked here, after matplotlib
+    is imported, each with a share of similar drawing cost). ``share = (k, n)`` writes only the
+    k-th of n shares; the default (0, 1) writes them all.
     """
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
@@ -404,7 +408,23 @@ def write_figures(results: Results, folder: Path, share: tuple[int, int] = (0, 1
         writers.append(fig6_closed_loop)
     if _has(results, ERROR_COLUMNS):
         writers.append(error_figure)
-    return [writer(results, out) for writer in _share(writers, *share)]
+    if processes <= 1:
+        return [writer(results, out) for writer in _share(writers, *share)]
+    helpers = [
+        ForkedWriter(__name__, "write_figures", share=(k, processes)) for k in range(1, processes)
+    ]
+    for helper in helpers:
+        helper.send(results, Path(folder))
+    try:
+        drawn = [write_figures(results, folder, (0, processes)), *(h.wait() for h in helpers)]
+    finally:
+        for helper in helpers:
+            helper.cancel()
+    shares = [iter(paths) for paths in drawn]
+    owners = [
+        next(k for k in range(processes) if w in _share(writers, k, processes)) for w in writers
+    ]
+    return [next(shares[k]) for k in owners]
 
 
 _DRAWING_COST = {"fig3_profile": 5, "fig4_paths": 5, "fig5_motion": 8, "fig_limits": 8,
