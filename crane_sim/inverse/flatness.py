@@ -8,7 +8,8 @@ rope vector from the trolley down to the load. Hence, from the load path alone,
     φ = atan2(p_y, p_x),  s = ‖p_xy‖,  R_z(−φ) e = [sin θ2, −sin θ1 cos θ2, −cos θ1 cos θ2]  (2.7)
 
 q̇ and q̈ are exact time derivatives of these expressions (casadi forward AD, using γ⃛ and γ⁗);
-u follows from Pinocchio's RNEA, whose two unactuated rows must vanish.
+u follows from the inverse dynamics (the compiled twin of Pinocchio's RNEA, all samples in one
+call), whose two unactuated rows must vanish.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ import casadi as ca
 import numpy as np
 
 from crane_sim.inverse.feasibility import check_motion
+from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.crane import CraneModel
-from crane_sim.model.system import SystemEvaluator
 
 
 @dataclass(frozen=True)
@@ -104,14 +105,9 @@ class FlatnessSolver:
         q, dq, ddq, tension = self.motion(t, reference, force)
         crane = self.crane
         numeric = crane.system
-        evaluator = SystemEvaluator(numeric)
         q_pin, dq_pin, ddq_pin = crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
-        tau = np.empty_like(q_pin)
-        for i in range(t.size):
-            load_force = None if force is None else force[0, :, i]
-            tau[:, i] = evaluator.inverse_dynamics(
-                q_pin[:, i], dq_pin[:, i], ddq_pin[:, i], load_force
-            )
+        load_force = None if force is None else force[0]
+        tau = ServoEquations(numeric).inverse_dynamics(q_pin, dq_pin, ddq_pin, load_force)
         actuation = numeric.actuation
         u, *_ = np.linalg.lstsq(actuation.T, tau, rcond=None)
         residual = crane.to_paper(tau - actuation.T @ u)[3:]

@@ -154,6 +154,17 @@ class ServoEquations:
             "output_acceleration": output_acc[:, :, 0].T,
         }
 
+    def inverse_dynamics(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, output_force: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The generalized force Bᵀu each sample needs: M a + h + d ⊙ v − Cᵀ F (2.8), (n, N).
+
+        q, v, a are (n, N); ``output_force`` F on the output point is (3, N), or None for none.
+        """
+        force = np.zeros(3) if output_force is None else np.asarray(output_force).T
+        (tau,) = self.kernels.evaluate("inverse_dynamics", [q.T, v.T, a.T, force, self.parameters])
+        return tau[:, :, 0].T
+
     def output_motion(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
