@@ -96,6 +96,19 @@ def test_table_fit_reproduces_a_spline_sampled_at_its_nodes_and_reports_noise() 
     np.testing.assert_allclose(noisy.reference(np.array([0.0, 12.0]))[1:], 0.0, atol=1e-12)
 
 
+def test_a_sparse_uneven_table_is_interpolated_at_its_rows_not_left_free_between_them() -> None:
+    """Six rows at uneven times, nodes asked every second: evenly spread nodes between the rows
+    fitted them to 1e-14 and swung 7.6 m away in between; nodes at the rows give the source."""
+    times = (0.0, 1.5, 4.0, 9.0, 11.0, 18.0)
+    points = ((6.0, 0.0, -4.0), (6.0, 0.12, -3.97), (5.94, 0.84, -3.82), (4.95, 3.39, -3.25),
+              (4.16, 4.33, -2.99), (2.17, 5.59, -2.5))  # fmt: skip
+    source = TimedSpline(points=points, times=times)
+    fitted = fit_table(times, points, node_spacing=1.0)
+    assert fitted.times == times
+    t = np.linspace(0.0, 18.0, 1801)
+    np.testing.assert_allclose(fitted.reference(t), source.reference(t), atol=1e-8)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [

@@ -45,6 +45,9 @@ DENSE_ACCEPT = 1.0 - 1e-5
 PLAN_TARGET = 1 − 1e-4, so the bounds tightened by a dense check land in between at once."""
 NEAR_ACTIVE = 0.98
 """After a failed dense check, every local peak of a bound used this much gets a sample."""
+SMALL_OVERSHOOT = 1e-3
+"""A limit broken between the samples by less than this (of its bound) is only tightened; more
+adds samples there."""
 JOINT_MARGIN = 1e-6
 """The samples keep this far [m or rad] inside the URDF's joint limits (IPOPT's own tolerance)."""
 
@@ -159,11 +162,25 @@ class _Problem:
                 opti.subject_to(self.q[i, :] <= upper[i] - self.joint_margin[i])
         opti.subject_to(self.duration >= 1e-2)
         opti.minimize(self.duration)
-        opti.solver(
-            "ipopt",
-            {"print_time": False},
-            {"print_level": 0, "sb": "yes", "tol": options.ipopt_tol, "max_iter": options.max_iter},
-        )
+        self.options = options
+        self._solution: Any = None
+        self._warm = False
+        self._set_solver(warm=False)
+
+    def _set_solver(self, warm: bool) -> None:
+        """IPOPT, cold or warm (from the last solution and its multipliers, small barrier)."""
+        options = self.options
+        ipopt = {
+            "print_level": 0,
+            "sb": "yes",
+            "tol": options.ipopt_tol,
+            "max_iter": options.max_iter,
+        }
+        if warm:
+            ipopt |= {"warm_start_init_point": "yes", "mu_init": 1e-6,
+                      "warm_start_bound_push": 1e-9, "warm_start_mult_bound_push": 1e-9}  # fmt: skip
+        self.opti.solver("ipopt", {"print_time": False}, ipopt)
+        self._warm = warm
 
     def warm_start(self, path: TimedSpline) -> None:
         """Initial values from a node path: τ, free node values and the flat map at the samples."""
@@ -182,8 +199,19 @@ class _Problem:
             self.opti.set_value(parameter, bounds.scales[key])
         self.opti.set_value(self.joint_margin, bounds.joint_margins)
 
-    def solve(self) -> tuple[TimedSpline | None, dict[str, Any]]:
-        """Solve; the node path and IPOPT's statistics (None when IPOPT did not succeed)."""
+    def solve(self, warm: bool = False) -> tuple[TimedSpline | None, dict[str, Any]]:
+        """Solve; the node path and IPOPT's statistics (None when IPOPT did not succeed).
+
+        ``warm``: start from this problem's last solution, multipliers included (after its
+        bounds were tightened a little); a warm start that fails is retried cold once.
+        """
+        warm = warm and self._solution is not None
+        if warm:
+            opti, last = self.opti, self._solution
+            opti.set_initial(last.value_variables())
+            opti.set_initial(opti.lam_g, last.value(opti.lam_g))
+        if warm != self._warm:
+            self._set_solver(warm)
         try:
             solution = self.opti.solve()
             ok = True
@@ -194,9 +222,14 @@ class _Problem:
             "return_status": stats.get("return_status"),
             "iterations": int(stats.get("iter_count", 0)),
             "success": ok,
+            "warm_start": warm,
         }
         if not ok:
+            if warm:
+                self._solution = None
+                return self.solve(warm=False)
             return None, info
+        self._solution = solution
         duration = float(solution.value(self.duration))
         free = np.atleast_2d(np.array(solution.value(self.free))).reshape(3, -1)
         return self._path(duration, free), info
@@ -246,9 +279,10 @@ def _near_active_times(flat: FlatMap, check: Assessment) -> np.ndarray:
 def _refine(
     flat: FlatMap, check: Assessment, samples: np.ndarray, bounds: _Bounds
 ) -> tuple[np.ndarray, dict[str, Any]]:
-    """Recover from a dense check that failed: a new sample where a broken stretch peaks between
-    the samples, and the broken bound tightened by its overshoot (so that the next solution,
-    which moves the peak a little, keeps it there too).
+    """Recover from a dense check that failed: tighten every broken bound by its overshoot (so
+    that the next solution, which moves the peak a little, keeps it); where a limit is broken by
+    more than SMALL_OVERSHOOT, or a joint limit, the rope or the reach are, also add a sample at
+    each broken stretch's peak and at every near-active peak (the problem is rebuilt).
 
     Returns the refined samples and what was done (for the statistics).
     """
@@ -256,8 +290,11 @@ def _refine(
     close = 0.5 * DENSE_STEP / duration  # a sample this near (as a fraction of τ) already sees it
     added: list[float] = []
     overshoot: dict[str, float] = {}
-    candidates = [v.time / duration for v in check.violations]
-    candidates += list(_near_active_times(flat, check) / duration)
+    if any(v.what not in bounds.scales or v.excess > SMALL_OVERSHOOT for v in check.violations):
+        candidates = [v.time / duration for v in check.violations]
+        candidates += list(_near_active_times(flat, check) / duration)
+    else:
+        candidates = []
     for x in candidates:
         if not np.isfinite(x):  # no pose, time unknown: sample everything twice as densely
             added.extend(0.5 * (samples[1:] + samples[:-1]))
@@ -315,11 +352,13 @@ def plan_optimal(
     problem: _Problem | None = None
     fallback = None
     for _ in range(options.refinements + 1):
-        if problem is None or problem.samples.size != samples.size:
+        same = problem is not None and problem.samples.size == samples.size
+        if not same:
             problem = _Problem(flat, nodes, fixed, fixed_points, samples, limits, options)
+            problem.warm_start(guess)
+        assert problem is not None
         problem.set_bounds(bounds)
-        problem.warm_start(guess)
-        candidate, info = problem.solve()
+        candidate, info = problem.solve(warm=same)
         info["samples"] = int(samples.size)
         rounds.append(info)
         if candidate is None:

@@ -268,14 +268,23 @@ class TablePath(TimedSpline):
     kind: ClassVar[str] = "table"
 
 
+def _snap_to_rows(nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Each node moved to the nearest row time (duplicates dropped): a node between rows of a
+    sparse table would leave the spline free to swing between them (metres, at residual 0)."""
+    right = np.clip(np.searchsorted(t, nodes), 1, t.size - 1)
+    nearest = np.where(nodes - t[right - 1] <= t[right] - nodes, right - 1, right)
+    return t[np.unique(nearest)]
+
+
 def fit_table(
     times: Sequence[float], points: Sequence[Sequence[float]], node_spacing: float
 ) -> TablePath:
     """Least-squares C⁴ (here C⁸) rest-to-rest fit of a table of load positions.
 
-    The nodes are spread evenly, at most ``node_spacing`` apart and never more than the rows; the
-    first and last rows are held exactly (the load starts and ends at rest there), the interior
-    node values minimise Σ_i |γ_d(t_i) − p_i|².
+    The nodes are spread evenly, ``node_spacing`` apart at most, each moved to the nearest row's
+    time (so a sparse table, or a sparse stretch of one, is interpolated at its rows rather than
+    left free between them); the first and last rows are held exactly (the load starts and ends
+    at rest there), the interior node values minimise Σ_i |γ_d(t_i) − p_i|².
 
     Raises:
         TrajectoryError: fewer than two rows, times not starting at 0 or not increasing, a point
@@ -293,8 +302,9 @@ def fit_table(
         )
     table = np.array(pts)
     duration = float(t[-1])
-    count = int(min(len(pts), max(2, math.ceil(duration / node_spacing) + 1)))
-    nodes = np.linspace(0.0, duration, count)
+    count = max(2, math.ceil(duration / node_spacing - 1e-9) + 1)
+    nodes = _snap_to_rows(np.linspace(0.0, duration, count), t)
+    count = nodes.size
     basis = spline_basis(nodes, t)[0]  # (rows, nodes)
     values = np.empty((count, 3))
     values[0], values[-1] = table[0], table[-1]
