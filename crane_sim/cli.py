@@ -37,7 +37,7 @@ from crane_sim.io.forked import ForkedWriter, as_writer
 if TYPE_CHECKING:
     from crane_sim.io.results import Results
     from crane_sim.io.scenario import SCENARIOS_DIR, Scenario, resolve_scenario
-    from crane_sim.runner import StoppedRunError
+    from crane_sim.runner import PlanOutcome, StoppedRunError
 
 __all__ = ["SCENARIOS_DIR", "build_parser", "main", "resolve_scenario"]
 
@@ -575,11 +575,33 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
     with claim_folder(folder):  # no other crane-sim writes there until this plan is written
         check_plan_folder(folder)  # before planning: fail fast, write nothing
         outcome = plan_scenario(scenario, args.method, folder, figures=not args.no_figures)
-    if args.quiet:
+    if not args.quiet:
+        _plan_report(outcome, scenario, args.method, folder, out)
+    else:
         print(folder, file=out)
-        return EXIT_OK
+    verification = outcome.verification
+    if "error" in verification:
+        raise CraneSimError(
+            f"the check run of the planned scenario failed: {verification['error']}; the plan is "
+            f"in {folder}"
+        )
+    if verification["first_violation"] is not None:
+        from crane_sim.plan.limits import LimitReport
+
+        message = LimitReport({}, verification["first_violation"]).message()
+        raise LimitViolationError(
+            f"the check run of the planned scenario breaks a limit: {message}; the plan is in "
+            f"{folder}"
+        )
+    return EXIT_OK
+
+
+def _plan_report(
+    outcome: PlanOutcome, scenario: Scenario, method: str, folder: Path, out: TextIO
+) -> None:
+    """The plan's figures: duration, what fell back, active limits, each limit, the check run."""
     result, verification = outcome.result, outcome.verification
-    print(f"{scenario.name}: planned by --method {args.method} in {folder}", file=out)
+    print(f"{scenario.name}: planned by --method {method} in {folder}", file=out)
     print(
         f"  duration {result.duration:.4f} s (the scenario's: "
         f"{scenario.trajectory.duration:g} s), planned in {result.stats['wall_time_s']:.2f} s",
@@ -593,15 +615,28 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
     width = max((len(label) for label, _ in rows), default=0)
     for label, value in rows:
         print(f"  {label:<{width}}  {value}", file=out)
-    if verification is not None:
+    if "error" not in verification:
         print(
             f"  check run of planned.toml ({verification['method']}): worst limit use "
             f"{100 * verification['worst_use']:.2f} %, max path error "
             f"{verification['max_constraint_violation_m']:.2g} m",
             file=out,
         )
+    loop = outcome.closed_loop
+    if loop is not None:
+        print(f"  {loop['note']}", file=out)
+        if "error" in loop:
+            print(f"  closed-loop run of planned.toml failed: {loop['error']}", file=out)
+        else:
+            from crane_sim.plan.limits import LimitReport
+
+            broken = LimitReport({}, loop["first_violation"]).message()
+            print(
+                f"  closed-loop run of planned.toml: worst limit use {100 * loop['worst_use']:.2f} %"
+                + (f"; {broken}" if broken else ""),
+                file=out,
+            )
     print(f"run it with: crane-sim run {folder / 'planned.toml'}", file=out)
-    return EXIT_OK
 
 
 def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:

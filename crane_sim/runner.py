@@ -16,7 +16,7 @@ from crane_sim.checks import show
 from crane_sim.control.compiled_loop import simulate
 from crane_sim.control.hybrid import ClosedLoopError, ClosedLoopResult, Gains, HybridController
 from crane_sim.control.plant import Plant
-from crane_sim.errors import InfeasibleMotionError, ScenarioError
+from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.feasibility import check_motion
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.inverse.reactions import constraint_reactions
@@ -394,11 +394,43 @@ class PlanOutcome:
         result: the planner's :class:`PlanResult`; planned: the runnable planned scenario;
         verification: the planned scenario run with its own solver: method, worst limit use,
             first violation, max path error (plan.json's "verification").
+        closed_loop: with [control] or [plant], the planned scenario run as it is, closed loop
+            and real crane included (plan.json's "closed_loop"); else None.
     """
 
     result: PlanResult
     planned: Scenario
     verification: dict[str, Any]
+    closed_loop: dict[str, Any] | None = None
+
+
+CLOSED_LOOP_NOTE = (
+    "planned: the feedforward of the control model ([crane]); [control] and [plant] are kept in "
+    "planned.toml, and their closed-loop run (the real crane, its offset and wind) may use the "
+    "limits differently"
+)
+"""What plan.json and the CLI say when the scenario has a [control] or [plant] table."""
+
+
+def verify_plan(planned: Scenario, closed_loop: bool = False) -> dict[str, Any]:
+    """A check run of a planned scenario with its own solver: the feedforward alone (no plant),
+    or with ``closed_loop`` the scenario as it is ([control] and [plant]).
+
+    Returns plan.json's "verification" (or "closed_loop"): method, Δt, worst limit use, first
+    violation, max path error and every limit's use; or, when the run fails, method, Δt and the
+    "error" (the plan is still written: the planning work is not lost)."""
+    out: dict[str, Any] = {"method": planned.solver.method, "dt": planned.solver.dt}
+    try:
+        check = run(planned if closed_loop else replace(planned, control=None, plant=None))
+    except CraneSimError as exc:
+        return out | {"error": str(exc)}
+    summary = check.summary
+    report = summary["limits"]
+    uses = [c["use"] for c in report["checks"].values() if c["use"] is not None]
+    out |= {"worst_use": max(uses, default=0.0), "first_violation": report["first_violation"]}
+    if not closed_loop:
+        out["max_constraint_violation_m"] = summary["errors"]["max_constraint_violation_m"]
+    return out | {"uses": {key: c["use"] for key, c in report["checks"].items()}}
 
 
 def plan_scenario(
@@ -430,18 +462,10 @@ def plan_scenario(
         else plan_profile(flat, path, limits)
     )
     planned = planned_scenario(scenario, result)
-    check = run(replace(planned, control=None, plant=None))
-    summary = check.summary
-    report = summary["limits"]
-    uses = [c["use"] for c in report["checks"].values() if c["use"] is not None]
-    verification = {
-        "method": planned.solver.method,
-        "dt": planned.solver.dt,
-        "worst_use": max(uses, default=0.0),
-        "first_violation": report["first_violation"],
-        "max_constraint_violation_m": summary["errors"]["max_constraint_violation_m"],
-        "uses": {key: c["use"] for key, c in report["checks"].items()},
-    }
+    verification = verify_plan(planned)
+    closed_loop = None
+    if scenario.control is not None or scenario.plant is not None:
+        closed_loop = {"note": CLOSED_LOOP_NOTE, **verify_plan(planned, closed_loop=True)}
     if folder is not None:
-        write_plan(folder, planned, result, verification, figures=figures)
-    return PlanOutcome(result=result, planned=planned, verification=verification)
+        write_plan(folder, planned, result, verification, closed_loop, figures=figures)
+    return PlanOutcome(result, planned, verification, closed_loop)

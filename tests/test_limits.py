@@ -17,7 +17,14 @@ from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
 from crane_sim.model.system import SystemEvaluator
 from crane_sim.plan.flat_map import FlatMap
-from crane_sim.plan.limits import Limit, Limits, check_limits, resolve_limits, rope_swing
+from crane_sim.plan.limits import (
+    Limit,
+    LimitReport,
+    Limits,
+    check_limits,
+    resolve_limits,
+    rope_swing,
+)
 from crane_sim.plan.paths import make_path
 
 FAST = ["--method", "flat", "--no-rerun", "--no-figures"]
@@ -85,6 +92,9 @@ def test_check_limits_reports_use_and_first_exceedance() -> None:
     assert report.first_violation["limit"] == "min_tension"
     assert report.first_violation["time_s"] == pytest.approx(0.7)
     assert "min_tension = 20 N is below its bound 25 N" in report.message()
+    barely = LimitReport({}, {"limit": "inputs.F", "time_s": 7.491, "value": 40.0031,
+                              "bound": 40.0, "unit": "N"})  # fmt: skip
+    assert "inputs.F = 40.003 N is above its bound 40 N" in barely.message()  # not "40 ... 40"
 
 
 def test_flat_map_equals_the_closed_form_on_the_rotary_crane(crane, flat: FlatnessSolver) -> None:

@@ -16,7 +16,7 @@ import crane_sim
 from crane_sim.cli import main
 from crane_sim.errors import InfeasibleMotionError
 from crane_sim.io.folders import MANIFEST
-from crane_sim.io.planned import planned_scenario, write_plan
+from crane_sim.io.planned import MAX_PLANNED_STEPS, planned_scenario, write_plan
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
 from crane_sim.model.parameters import CraneParameters
@@ -145,20 +145,41 @@ def test_plan_json_holds_no_infinity(heavy, short_path, profile_plan, tmp_path: 
 
 
 @pytest.mark.parametrize(
-    ("limits", "target", "message"),
+    ("limits", "points", "message"),
     [
-        (Limits(inputs={"M_w": 200.0}), (4.0, 3.0, -3.5),
+        (Limits(inputs={"M_w": 200.0}), [(5.0, 0.0, -5.0), (4.0, 3.0, -3.5)],
          r"limits.inputs.M_w = 200 N·m is below the 294.3 N·m that holding the 300 kg load"),
-        (Limits(min_tension=3000.0), (4.0, 3.0, -3.5),
+        (Limits(min_tension=3000.0), [(5.0, 0.0, -5.0), (4.0, 3.0, -3.5)],
          r"limits.min_tension = 3000 N exceeds the load's weight m g = 2943 N"),
-        (Limits(), (12.0, 0.0, -3.0), r"the target \[12.0, 0.0, -3.0\] m is out of reach: .* s = 12"),
+        # at the weight itself: every vertical stop dips below it, no duration keeps it
+        (Limits(min_tension=2943.0), [(5.0, 0.0, -5.0), (4.0, 3.0, -3.5)],
+         r"limits.min_tension = 2943 N leaves no margin below the load's weight m g = 2943 N.*99.99 %"),
+        (Limits(), [(5.0, 0.0, -5.0), (12.0, 0.0, -3.0)], r"the target \[12.0, 0.0, -3.0\] m is out of reach: .* s = 12"),
+        # a waypoint out of reach, between two that are not
+        (Limits(), [(5.0, 0.0, -5.0), (10.2, 1.0, -3.0), (4.0, 3.0, -3.5)],
+         r"waypoint 1 \[10.2, 1.0, -3.0\] m is out of reach: .* s = 10.25, outside .*\[0.5, 9.8\]"),
+        # every waypoint in reach, the spline through them dips below the hoist's range
+        (Limits(), [(5.0, 0.0, -9.7), (5.0, 3.0, -9.79), (4.0, 4.0, -9.0)],
+         r"the path's point \[.*\] m \(at t = .* s as given\) is out of reach: .* l = 9.8"),
     ],
 )  # fmt: skip
-def test_infeasible_requests_name_the_limit(heavy, limits, target, message) -> None:
+def test_infeasible_requests_name_the_limit(heavy, limits, points, message) -> None:
     flat, _ = heavy
-    path = make_path("line", (5.0, 0.0, -5.0), target, 10.0, 2.5)
+    path = make_path("waypoints", points[0], points[-1], 10.0, 2.5, points=points)
     with pytest.raises(InfeasibleMotionError, match=message):
         plan_profile(flat, path, resolve_limits(limits, flat.system))
+
+
+def test_a_slow_plan_is_solved_in_a_bounded_number_of_steps(profile_plan) -> None:
+    """A plan 1000 times slower than asked (a tiny limit) keeps the time step only up to
+    MAX_PLANNED_STEPS steps; with the scenario's Δt it would take 10⁶ steps and fail the run."""
+    slow = replace(profile_plan, path=profile_plan.path.with_duration(1e4))
+    base = crane_sim.Scenario(crane=CraneParameters(load_mass=300.0), limits=LIMITS)
+    planned = planned_scenario(base.with_overrides(dt=0.01), slow)
+    assert planned.trajectory.duration == pytest.approx(1e4)
+    assert round(1e4 / planned.solver.dt) == MAX_PLANNED_STEPS
+    quick = planned_scenario(base.with_overrides(dt=0.01), profile_plan)
+    assert quick.solver.dt == pytest.approx(0.01, rel=1e-3)  # the user's step, adjusted to divide τ
 
 
 def test_profile_planner_works_on_the_gantry_crane() -> None:
@@ -221,3 +242,50 @@ def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys) -> None:
     assert main(["plan", str(scenario), "--out", str(tmp_path / "bad")]) == 1
     assert "limits.inputs.M_w = 10 N·m is below" in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "bad").exists()
+
+
+def test_a_failed_check_run_keeps_the_plan_and_exits_1(tmp_path: Path, capsys, monkeypatch) -> None:
+    """The plan is the work: a check run that fails after it (here a solver failure) is reported
+    in plan.json and named on stderr, exit 1, and the plan is written all the same."""
+    import crane_sim.runner as runner
+    from crane_sim.errors import SolverError
+
+    def failing(scenario):
+        raise SolverError("Newton did not converge at t = 3.2 s")
+
+    monkeypatch.setattr(runner, "run", failing)
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(PLAN_SCENARIO, encoding="utf-8")
+    out = tmp_path / "plan"
+    assert main(["plan", str(scenario), "--out", str(out), "--no-figures", "-q"]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "the check run of the planned scenario failed: Newton did not converge" in line
+    plan = json.loads((out / "plan.json").read_text())
+    assert plan["verification"]["error"] == "Newton did not converge at t = 3.2 s"
+    assert load_scenario(out / "planned.toml").trajectory.duration == pytest.approx(
+        plan["duration"]
+    )
+
+
+def test_plan_of_a_closed_loop_scenario_plans_the_feedforward_and_says_so(
+    tmp_path: Path, capsys
+) -> None:
+    """[control] + [plant]: the plan is the feedforward of the control model; planned.toml keeps
+    both tables, and plan.json's closed_loop reports the planned scenario's closed-loop run."""
+    text = PLAN_SCENARIO.replace('method = "flat"', 'method = "bdf1"')
+    text += '[control]\nmode = "hybrid"\nbeta = 10.0\n[plant]\ninitial_offset = [0.0, 0.0, 0.05]\n'
+    text += "trolley_damping = 40.0\n"
+    scenario = tmp_path / "loop.toml"
+    scenario.write_text(text, encoding="utf-8")
+    out = tmp_path / "plan"
+    assert main(["plan", str(scenario), "--out", str(out), "--no-figures"]) == 0
+    report = capsys.readouterr().out
+    assert "planned: the feedforward of the control model ([crane])" in report
+    plan = json.loads((out / "plan.json").read_text())
+    loop = plan["closed_loop"]
+    assert loop["note"].startswith("planned: the feedforward") and loop["method"] == "bdf1"
+    # the offset and the damping make the hybrid controller work: F leaves the feedforward's use
+    assert loop["uses"]["inputs.F"] != pytest.approx(plan["verification"]["uses"]["inputs.F"])
+    assert plan["verification"]["worst_use"] <= 1.0
+    planned = load_scenario(out / "planned.toml")
+    assert planned.control.mode == "hybrid" and planned.plant.trolley_damping == 40.0

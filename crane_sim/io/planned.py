@@ -4,7 +4,8 @@
 same crane, control, plant and limits, the planned path as its [trajectory] (the line and the
 cylindrical and waypoint paths keep their kind with the new duration; a timed or fitted path and
 the optimal plan become ``kind = "waypoints"`` with the times of its nodes, which is the same
-spline exactly) and a time step that divides the new duration (the scenario's step count kept).
+spline exactly) and the scenario's time step, adjusted to divide the new duration (and coarser
+when the plan is so slow that it would take more than MAX_PLANNED_STEPS steps).
 """
 
 from __future__ import annotations
@@ -39,10 +40,17 @@ def _trajectory(path: Any) -> TrajectorySpec:
     )  # fmt: skip
 
 
+MAX_PLANNED_STEPS = 50_000
+"""A planned scenario keeps its time step unless that takes more steps than this (or than the
+scenario had): a plan 100 times slower than asked is solved in as many steps, not 100 times more."""
+
+
 def planned_scenario(scenario: Scenario, result: PlanResult) -> Scenario:
-    """The scenario with the planned path and Δt = τ / (its former number of steps)."""
+    """The scenario with the planned path and its time step, adjusted to divide the new τ."""
     trajectory = _trajectory(result.path)
-    steps = max(10, round(trajectory.duration / scenario.solver.dt))
+    given = round(scenario.trajectory.duration / scenario.solver.dt)
+    steps = min(round(trajectory.duration / scenario.solver.dt), max(given, MAX_PLANNED_STEPS))
+    steps = max(10, steps)
     solver = replace(scenario.solver, dt=trajectory.duration / steps)
     description = (
         f"{scenario.name} planned by crane-sim plan --method {result.method}: "
@@ -68,10 +76,14 @@ def write_plan(
     planned: Scenario,
     result: PlanResult,
     verification: dict[str, Any] | None,
+    closed_loop: dict[str, Any] | None = None,
     figures: bool = True,
 ) -> Path:
     """Write planned.toml, plan.json and figures/limits.png into ``folder``, all or nothing
-    (:func:`crane_sim.io.folders.staged_folder`: only an earlier plan folder is replaced)."""
+    (:func:`crane_sim.io.folders.staged_folder`: only an earlier plan folder is replaced).
+
+    ``verification`` and ``closed_loop`` are the check runs of the planned scenario (the
+    feedforward, and with [control] or [plant] the closed loop), written as plan.json says."""
     data = planned.to_dict()
     data.pop("source", None)
     plan = {
@@ -79,6 +91,8 @@ def write_plan(
         "planned_scenario": "planned.toml",
         "verification": verification,
     }
+    if closed_loop is not None:
+        plan["closed_loop"] = closed_loop
     with staged_folder(folder, "plan") as staging:
         (staging / "planned.toml").write_text(dumps(data), encoding="utf-8")
         (staging / "plan.json").write_text(json_dumps(plan, indent=2) + "\n", encoding="utf-8")

@@ -87,9 +87,14 @@ class Assessment:
         return {lim.key: limit_values(lim, m.u, m.dq, m.swing, m.tension) for lim in self.limits}
 
 
+MAX_GRID = 100_001
+"""A check grid holds at most this many times (a 100 s maneuver at 1 ms; longer ones, slower by
+as much, are checked relatively as finely)."""
+
+
 def grid(duration: float, step: float) -> np.ndarray:
-    """Times from 0 to ``duration`` at most ``step`` apart, both ends included."""
-    count = max(2, math.ceil(duration / step - 1e-9) + 1)
+    """Times from 0 to ``duration`` at most ``step`` apart (or MAX_GRID of them), ends included."""
+    count = min(MAX_GRID, max(2, math.ceil(duration / step - 1e-9) + 1))
     return np.linspace(0.0, duration, count)
 
 
@@ -195,46 +200,79 @@ def _by_time(violations: list[Violation]) -> tuple[Violation, ...]:
     return tuple(sorted(violations, key=lambda v: (math.isnan(v.time), v.time)))
 
 
-def check_requestable(flat: FlatMap, path: LoadPath, limits: tuple[Limit, ...]) -> None:
+STATIC_SAMPLES = 2000
+"""At most this many points of a path are checked at rest by :func:`check_requestable`."""
+
+
+def _where(t: float, duration: float, point: np.ndarray, index: int, count: int) -> str:
+    """The place a static check failed: a point the user gave, or one of the path between."""
+    if index == 0 or t <= 0.0:
+        return f"the start {point.tolist()} m"
+    if index == count - 1 or t >= duration:
+        return f"the target {point.tolist()} m"
+    if math.isnan(t):
+        return f"waypoint {index} {point.tolist()} m"
+    return f"the path's point {point.round(4).tolist()} m (at t = {t:.4g} s as given)"
+
+
+def check_requestable(
+    flat: FlatMap, path: LoadPath, limits: tuple[Limit, ...], target: float = 1.0
+) -> None:
     """Raise InfeasibleMotionError when no duration can satisfy the request.
 
-    At rest at the start and the target the inputs hold the load's weight and the tension is m g;
-    a bound below those, or a start or target out of reach, can never be met.
+    However slowly the path is travelled, the crane must hold the load at rest at every point
+    of it: there the inputs carry the load's weight and the tension is m g, and a limit's use
+    tends to that static use as the duration grows. A point out of reach, or a limit whose static
+    use exceeds ``target`` (the planners' ceiling of use), can never be met.
     """
-    ends = path.waypoints[[0, -1]].T  # (3, 2)
-    reference = np.zeros((5, 3, 2))
-    reference[0] = ends
-    names = ("start", "target")
+    waypoints = path.waypoints
+    given = grid(path.duration, path.duration / STATIC_SAMPLES)
+    t = np.concatenate([np.full(len(waypoints), np.nan), given])  # the user's points first
+    points = np.concatenate([waypoints.T, path.reference(given)[0]], axis=1)
+    reference = np.zeros((5, 3, t.size))
+    reference[0] = points
+
+    def where(j: int) -> str:
+        return _where(t[j], path.duration, points[:, j], j, len(waypoints))
+
     try:
-        rest = flat.solve(reference)
+        rest = flat.solve(reference, np.arange(t.size))
     except InfeasibleMotionError as exc:
         raise InfeasibleMotionError(
-            f"the start or the target is out of the crane's reach: {exc}"
+            f"{where(int(exc.time or 0))} is out of the crane's reach: no crane pose holds the "
+            "load there at rest"
         ) from exc
     model = flat.system.model
     lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-    for j, which in enumerate(names):
-        outside = np.flatnonzero((rest.q[:, j] < lower) | (rest.q[:, j] > upper))
-        if outside.size:
-            i = int(outside[0])
-            raise InfeasibleMotionError(
-                f"the {which} {ends[:, j].tolist()} m is out of reach: holding the load there "
-                f"needs {flat.system.coordinate_names[i]} = {rest.q[i, j]:.4g}, outside its joint "
-                f"limits [{lower[i]:.4g}, {upper[i]:.4g}]"
-            )
+    outside = (rest.q < lower[:, None]) | (rest.q > upper[:, None])
+    if outside.any():
+        j = int(np.flatnonzero(outside.any(axis=0))[0])
+        i = int(np.flatnonzero(outside[:, j])[0])
+        raise InfeasibleMotionError(
+            f"{where(j)} is out of reach: holding the load there "
+            f"needs {flat.system.coordinate_names[i]} = {rest.q[i, j]:.4g}, outside its joint "
+            f"limits [{lower[i]:.4g}, {upper[i]:.4g}]"
+        )
+    margin = f" (the planners keep every limit's use ≤ {100 * target:g} %)"
     for limit in limits:
         if limit.key.startswith("inputs."):
-            need = float(np.abs(rest.u[limit.index]).max())
-            if need > limit.bound:
+            need = np.abs(rest.u[limit.index])
+            j = int(np.argmax(need))
+            if need[j] > target * limit.bound:
+                below = need[j] > limit.bound
                 raise InfeasibleMotionError(
-                    f"limits.{limit.key} = {limit.bound:.4g} {limit.unit} is below the "
-                    f"{need:.4g} {limit.unit} that holding the {flat.load_mass:.4g} kg load at rest "
-                    "needs"
+                    f"limits.{limit.key} = {limit.bound:.4g} {limit.unit} "
+                    f"{'is below' if below else 'leaves no margin over'} the {need[j]:.4g} "
+                    f"{limit.unit} that holding the {flat.load_mass:.4g} kg load at rest needs at "
+                    f"{where(j)}{'' if below else margin}"
                 )
         elif limit.key == "min_tension":
             weight = float(rest.tension.min())
-            if limit.bound > weight:
+            if limit.bound > target * weight:
+                above = limit.bound > weight
                 raise InfeasibleMotionError(
-                    f"limits.min_tension = {limit.bound:.4g} N exceeds the load's weight "
-                    f"m g = {weight:.4g} N, the rope tension at rest"
+                    f"limits.min_tension = {limit.bound:.4g} N "
+                    f"{'exceeds' if above else 'leaves no margin below'} the load's weight "
+                    f"m g = {weight:.4g} N, the rope tension at rest (and every vertical stop "
+                    f"or start dips below it){'' if above else margin}"
                 )

@@ -196,10 +196,20 @@ class LimitReport:
         if v is None:
             return ""
         relation = "below" if v["limit"] == "min_tension" else "above"
+        value, bound = _distinct(v["value"], v["bound"])
         return (
-            f"limit exceeded at t = {v['time_s']:.4g} s: {v['limit']} = {v['value']:.4g} "
-            f"{v['unit']} is {relation} its bound {v['bound']:.4g} {v['unit']}"
+            f"limit exceeded at t = {v['time_s']:.4g} s: {v['limit']} = {value} "
+            f"{v['unit']} is {relation} its bound {bound} {v['unit']}"
         )
+
+
+def _distinct(value: float, bound: float) -> tuple[str, str]:
+    """``value`` and ``bound`` with as many digits (4 or more) as it takes to tell them apart."""
+    for digits in range(4, 17):
+        shown = f"{value:.{digits}g}", f"{bound:.{digits}g}"
+        if shown[0] != shown[1]:
+            return shown
+    return shown
 
 
 def limit_values(

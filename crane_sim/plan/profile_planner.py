@@ -24,8 +24,8 @@ __all__ = ["plan_profile"]
 DURATION_TOL = 1e-3
 #: Grid step of the bisection's checks and of the final dense check [s].
 SEARCH_STEP, DENSE_STEP = 5e-3, 1e-3
-#: Grid sizes of the checks are multiples of this many samples.
-BLOCK = 256
+#: Grid sizes of the checks are multiples of this many samples, and at most MAX_SEARCH.
+BLOCK, MAX_SEARCH = 256, 16_384
 #: Bracketing gives up past this many doublings or halvings.
 MAX_BRACKET = 12
 
@@ -44,21 +44,23 @@ def plan_profile(
             duration up to 2^12 times the given one keeps the limits.
     """
     start = time.perf_counter()
-    check_requestable(flat, path, limits)
+    check_requestable(flat, path, limits, target)
     evaluations = 0
     last: Assessment | None = None
 
-    def check(duration: float, step: float = SEARCH_STEP) -> Assessment:
-        """The path in ``duration`` on a grid of ``step`` at most, rounded to a whole number of
-        SEARCH_STEP-sample blocks so that consecutive checks share it (the last poses start
-        Newton)."""
+    def check(duration: float, dense: bool = False) -> Assessment:
+        """The path in ``duration``: on the dense grid, or on a search grid of a whole number of
+        BLOCKs (at most SEARCH_STEP apart) that consecutive checks share, so that the last
+        check's poses start Newton."""
         nonlocal evaluations, last
         evaluations += 1
-        count = max(200, math.ceil(duration / step / BLOCK) * BLOCK)
-        last = assess(
-            flat, path.with_duration(duration), limits, duration / count, target,
-            last.motion if last is not None else None,
-        )  # fmt: skip
+        if dense:
+            step = DENSE_STEP
+        else:
+            count = min(MAX_SEARCH, max(200, math.ceil(duration / SEARCH_STEP / BLOCK) * BLOCK))
+            step = duration / count
+        guess = last.motion if last is not None else None
+        last = assess(flat, path.with_duration(duration), limits, step, target, guess)
         return last
 
     low = high = path.duration
@@ -76,18 +78,23 @@ def plan_profile(
             if check(high).feasible:
                 break
         else:
-            worst = check(high)
             raise InfeasibleMotionError(
-                f"the path breaks a limit even in {high:.4g} s (worst use {worst.worst_use:.3g}): "
-                "no duration keeps every limit"
+                f"the path breaks a limit even in {high:.4g} s ({2**MAX_BRACKET} times the "
+                f"given duration): {last.reason if last is not None else ''}"
             )
     while high - low > tol:
         mid = 0.5 * (low + high)
         low, high = (low, mid) if check(mid).feasible else (mid, high)
-    final = check(high, DENSE_STEP)
-    while not final.feasible:  # the dense grid found a peak between the search samples
-        high += tol
-        final = check(high, DENSE_STEP)
+    final = check(high, dense=True)
+    if not final.feasible:  # the dense grid found a peak between the search samples
+        low, step = high, tol
+        while not final.feasible:
+            high, step = high + step, 2.0 * step
+            final = check(high, dense=True)
+        while high - low > tol:
+            mid = 0.5 * (low + high)
+            candidate = check(mid, dense=True)
+            low, high, final = (low, mid, candidate) if candidate.feasible else (mid, high, final)
     return PlanResult(
         method="profile",
         path=path.with_duration(high),
