@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import tomllib
 from dataclasses import replace
 from pathlib import Path
@@ -19,7 +20,7 @@ from crane_sim.io.folders import MANIFEST
 from crane_sim.io.planned import MAX_PLANNED_STEPS, planned_scenario, write_plan
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
-from crane_sim.model.parameters import CraneParameters
+from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
 from crane_sim.plan.assess import assess
 from crane_sim.plan.flat_map import FlatMap
 from crane_sim.plan.limits import Limits, resolve_limits
@@ -213,9 +214,13 @@ F = 60.0
 """
 
 
-def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys) -> None:
+def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys, monkeypatch) -> None:
+    """A crane of the user's own (a URDF beside the scenario, named relatively): planned.toml
+    names it absolutely, so the plan folder runs when moved elsewhere and run from anywhere."""
+    (tmp_path / "my").mkdir()
+    shutil.copy(DEFAULT_URDF, tmp_path / "my" / "crane.urdf")
     scenario = tmp_path / "short.toml"
-    scenario.write_text(PLAN_SCENARIO, encoding="utf-8")
+    scenario.write_text(PLAN_SCENARIO.replace("[crane]\n", '[crane]\nurdf = "my/crane.urdf"\n'))
     out = tmp_path / "plan"
     assert main(["plan", str(scenario), "--method", "profile", "--out", str(out)]) == 0
     report = capsys.readouterr().out
@@ -232,10 +237,13 @@ def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys) -> None:
     assert plan["verification"]["first_violation"] is None
     data = tomllib.loads((out / "planned.toml").read_text())
     assert data["trajectory"]["duration"] == pytest.approx(plan["duration"])
-    assert Path(data["crane"]["urdf"]).is_absolute()
+    assert data["crane"]["urdf"] == str(tmp_path / "my" / "crane.urdf")
     planned = load_scenario(out / "planned.toml")
     assert planned.limits == load_scenario(scenario).limits
-    assert main(["run", str(out / "planned.toml"), "--out", str(tmp_path / "run"),
+    moved = tmp_path / "elsewhere" / "moved_plan"
+    shutil.copytree(out, moved)
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert main(["run", "moved_plan/planned.toml", "--out", "run",
                  "--no-rerun", "--no-figures", "-q"]) == 0  # fmt: skip
     # infeasible: exit 1, one line naming the limit, nothing written
     scenario.write_text(PLAN_SCENARIO.replace("F = 60.0", "M_w = 10.0"), encoding="utf-8")
@@ -289,3 +297,5 @@ def test_plan_of_a_closed_loop_scenario_plans_the_feedforward_and_says_so(
     assert plan["verification"]["worst_use"] <= 1.0
     planned = load_scenario(out / "planned.toml")
     assert planned.control.mode == "hybrid" and planned.plant.trolley_damping == 40.0
+    # the shipped crane is not named by a path (it resolves wherever crane_sim is installed)
+    assert "urdf" not in tomllib.loads((out / "planned.toml").read_text())["crane"]

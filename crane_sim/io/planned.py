@@ -1,5 +1,9 @@
 """A plan as files: ``planned.toml`` (a complete, runnable scenario), ``plan.json``, figures.
 
+planned.toml runs from any folder: its only path, ``crane.urdf``, is absolute, or left out for the
+shipped crane (which then resolves wherever crane_sim is installed); a table's file becomes the
+fitted spline's nodes.
+
 :func:`planned_scenario` turns a :class:`~crane_sim.plan.result.PlanResult` into a scenario: the
 same crane, control, plant and limits, the planned path as its [trajectory] (the line and the
 cylindrical and waypoint paths keep their kind with the new duration; a timed or fitted path and
@@ -18,6 +22,7 @@ from crane_sim.io.folders import check_output_folder, staged_folder
 from crane_sim.io.json_write import dumps as json_dumps
 from crane_sim.io.scenario import Scenario, TrajectorySpec
 from crane_sim.io.toml_write import dumps
+from crane_sim.model.parameters import DEFAULT_URDF
 from crane_sim.plan.result import PlanResult
 from crane_sim.plan.splines import TimedSpline, WaypointPath
 
@@ -86,6 +91,8 @@ def write_plan(
     feedforward, and with [control] or [plant] the closed loop), written as plan.json says."""
     data = planned.to_dict()
     data.pop("source", None)
+    if Path(data["crane"].get("urdf", DEFAULT_URDF)) == DEFAULT_URDF:
+        data["crane"].pop("urdf", None)  # the shipped crane, wherever crane_sim is installed
     plan = {
         **result.to_dict(),
         "planned_scenario": "planned.toml",
