@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from crane_sim.errors import ScenarioError
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
-from crane_sim.model.system import SystemEvaluator
+from crane_sim.model.system import ServoSystem, SystemEvaluator
 from crane_sim.plan.flat_map import FlatMap
 from crane_sim.plan.limits import (
     Limit,
@@ -28,6 +29,35 @@ from crane_sim.plan.limits import (
 from crane_sim.plan.paths import make_path
 
 FAST = ["--method", "flat", "--no-rerun", "--no-figures"]
+
+
+@dataclass(frozen=True, eq=False)
+class PaperOrderSystem(ServoSystem):
+    """The rotary crane listing its coordinates in the paper's order [φ, s, l, θ1, θ2], not in
+    Pinocchio's [φ, s, θ1, θ2, l] (as a generic model may): limits must follow the names."""
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return ("phi", "s", "l", "theta1", "theta2")
+
+
+def test_speed_limits_follow_the_joint_names_not_the_list_order(crane: CraneModel) -> None:
+    system = PaperOrderSystem(
+        **{f.name: getattr(crane.system, f.name) for f in fields(ServoSystem)}
+    )
+    limits = {lim.key: lim for lim in resolve_limits(Limits(speeds={"l": 1.5}), system)}
+    model = system.model
+    hoist = model.joints[model.getJointId("l")].idx_v  # 4 in Pinocchio's order
+    assert limits["speeds.l"] == Limit("speeds.l", 1.5, "m/s", "scenario", hoist)
+    swing = model.joints[model.getJointId("theta1")].idx_v
+    assert limits["speeds.theta1"] == Limit("speeds.theta1", 5.0, "rad/s", "urdf", swing)
+    assert limits["inputs.M_w"].unit == "N·m" and limits["inputs.F"].unit == "N"
+    # a motion whose only speed is the hoist's: only speeds.l sees it
+    dq = np.zeros((5, 3))
+    dq[hoist] = [0.0, 1.2, 0.0]
+    report = check_limits(tuple(limits.values()), np.arange(3.0), np.zeros((3, 3)), dq,
+                          np.zeros(3), np.full(3, 1e3))  # fmt: skip
+    assert report.checks["speeds.l"]["peak"] == 1.2 and report.checks["speeds.theta1"]["peak"] == 0
 
 
 def test_urdf_effort_and_velocity_limits_are_the_defaults(crane: CraneModel) -> None:

@@ -16,7 +16,14 @@ import numpy as np
 
 from crane_sim.errors import InfeasibleMotionError
 from crane_sim.plan.flat_map import FlatMap, FlatMotion
-from crane_sim.plan.limits import Limit, LimitReport, check_limits, limit_values
+from crane_sim.plan.limits import (
+    Limit,
+    LimitReport,
+    check_limits,
+    coordinate_at,
+    coordinates,
+    limit_values,
+)
 
 __all__ = ["Assessment", "LoadPath", "Violation", "assess", "check_requestable", "grid"]
 
@@ -111,9 +118,9 @@ def _stretch_peaks(severity: np.ndarray) -> np.ndarray:
 def _joint_violations(flat: FlatMap, t: np.ndarray, q: np.ndarray) -> list[Violation]:
     """Stretches where a coordinate leaves its URDF position limits."""
     model = flat.system.model
-    names = flat.system.coordinate_names
     out = []
-    for i, name in enumerate(names):
+    for coord in coordinates(flat.system):
+        i, name = coord.row, coord.name
         lower, upper = float(model.lowerPositionLimit[i]), float(model.upperPositionLimit[i])
         for side, beyond in (("below its lower", lower - q[i]), ("above its upper", q[i] - upper)):
             for j in _stretch_peaks(beyond):
@@ -250,7 +257,7 @@ def check_requestable(
         i = int(np.flatnonzero(outside[:, j])[0])
         raise InfeasibleMotionError(
             f"{where(j)} is out of reach: holding the load there "
-            f"needs {flat.system.coordinate_names[i]} = {rest.q[i, j]:.4g}, outside its joint "
+            f"needs {coordinate_at(flat.system, i).name} = {rest.q[i, j]:.4g}, outside its joint "
             f"limits [{lower[i]:.4g}, {upper[i]:.4g}]"
         )
     margin = f" (the planners keep every limit's use ≤ {100 * target:g} %)"

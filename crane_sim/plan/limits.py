@@ -25,10 +25,13 @@ from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.system import ServoSystem
 
 __all__ = [
+    "Coordinate",
     "Limit",
     "LimitReport",
     "Limits",
     "check_limits",
+    "coordinate_at",
+    "coordinates",
     "limit_values",
     "resolve_limits",
     "rope_swing",
@@ -98,7 +101,8 @@ class Limit:
         bound: the value of the limit (SI).
         unit: its unit, for reports.
         source: "scenario" or "urdf" (a default from the URDF's effort or velocity limit).
-        index: the row of u (inputs) or of q̇ in Pinocchio order (speeds); None otherwise.
+        index: the row of u (inputs) or of q̇ (speeds: the coordinate's joint's idx_v, found by
+            name); None otherwise.
     """
 
     key: str
@@ -120,6 +124,36 @@ def _check_names(given: Mapping[str, float], known: tuple[str, ...], key: str, w
                 f"{key}.{name}: the crane has no {what} named {name!r}; its {what}s: "
                 f"{', '.join(known)}{suggest(name, known)}"
             )
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    """One coordinate of a system, found by its joint's name (never by its position in a list).
+
+    Attributes:
+        name: the joint's (= coordinate's) name; row: its index in q and q̇ (Pinocchio's idx_v);
+        revolute: True for a revolute joint (rad), False for a prismatic one (m).
+    """
+
+    name: str
+    row: int
+    revolute: bool
+
+
+def coordinates(system: ServoSystem) -> tuple[Coordinate, ...]:
+    """Every coordinate of ``system`` by name, in ``system.coordinate_names``' order."""
+    model = system.model
+    out = []
+    for name in system.coordinate_names:
+        joint = model.joints[model.getJointId(name)]
+        revolute = joint.shortname().startswith("JointModelR")
+        out.append(Coordinate(name, int(joint.idx_v), revolute))
+    return tuple(out)
+
+
+def coordinate_at(system: ServoSystem, row: int) -> Coordinate:
+    """The coordinate whose index in q and q̇ is ``row``."""
+    return next(c for c in coordinates(system) if c.row == row)
 
 
 def resolve_limits(limits: Limits | None, system: ServoSystem) -> tuple[Limit, ...]:
@@ -145,15 +179,15 @@ def resolve_limits(limits: Limits | None, system: ServoSystem) -> tuple[Limit, .
         if usable.any():
             bound = float(np.min(efforts[usable] / gains[usable]))
             out.append(Limit(f"inputs.{name}", bound, unit, "urdf", i))
-    for j, name in enumerate(coords):
-        revolute = model.joints[j + 1].shortname().startswith("JointModelR")
-        unit = "rad/s" if revolute else "m/s"
+    for coord in coordinates(system):
+        name, row = coord.name, coord.row
+        unit = "rad/s" if coord.revolute else "m/s"
         if name in limits.speeds:
-            out.append(Limit(f"speeds.{name}", limits.speeds[name], unit, "scenario", j))
+            out.append(Limit(f"speeds.{name}", limits.speeds[name], unit, "scenario", row))
             continue
-        bound = float(model.velocityLimit[j])
+        bound = float(model.velocityLimit[row])
         if bound > 0 and math.isfinite(bound):
-            out.append(Limit(f"speeds.{name}", bound, unit, "urdf", j))
+            out.append(Limit(f"speeds.{name}", bound, unit, "urdf", row))
     if limits.max_swing is not None:
         out.append(Limit("max_swing", limits.max_swing, "rad", "scenario"))
     if limits.min_tension is not None:
@@ -163,10 +197,9 @@ def resolve_limits(limits: Limits | None, system: ServoSystem) -> tuple[Limit, .
 
 def _input_unit(system: ServoSystem, i: int) -> str:
     """N·m for an input that turns a revolute joint or scales a prismatic one (a winch), else N."""
-    model = system.model
     row = system.actuation[i]
     j = int(np.argmax(np.abs(row)))
-    revolute = model.joints[j + 1].shortname().startswith("JointModelR")
+    revolute = coordinate_at(system, j).revolute
     return "N·m" if revolute or not math.isclose(abs(row[j]), 1.0) else "N"
 
 

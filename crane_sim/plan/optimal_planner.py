@@ -31,7 +31,7 @@ import numpy as np
 
 from crane_sim.plan.assess import Assessment, LoadPath, assess
 from crane_sim.plan.flat_map import FlatMap
-from crane_sim.plan.limits import Limit
+from crane_sim.plan.limits import Limit, coordinates
 from crane_sim.plan.profile_planner import DENSE_STEP, plan_profile
 from crane_sim.plan.result import PLAN_TARGET, PlanResult
 from crane_sim.plan.sampled_nlp import Bounds, SampleConstraints, SampledProblem
@@ -129,7 +129,8 @@ def _refine(
 
     Returns the refined samples and what was done (for the statistics).
     """
-    duration, names = float(check.t[-1]), flat.system.coordinate_names
+    duration = float(check.t[-1])
+    rows = {c.name: c.row for c in coordinates(flat.system)}
     close = 0.5 * DENSE_STEP / duration  # a sample this near (as a fraction of τ) already sees it
     added: list[float] = []
     candidates: list[float] = []
@@ -150,7 +151,7 @@ def _refine(
             bounds.scales[what] *= PLAN_TARGET / (DENSE_ACCEPT + excess)
             tightened[what] = bounds.scales[what]
         elif what.startswith("joints."):
-            i = names.index(what.removeprefix("joints."))
+            i = rows[what.removeprefix("joints.")]
             bounds.joint_margins[i] += excess
             tightened[what] = float(bounds.joint_margins[i])
     action: dict[str, Any] = {}
