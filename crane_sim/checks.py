@@ -126,19 +126,26 @@ BOUNDS: dict[str, Bounds] = {
 
 :func:`number` and :func:`vector3` apply the entry of their key (a vector's to each component).
 Indices are ignored (``plant.wind.times[3]`` uses ``plant.wind.times``) and a ``*`` entry covers a
-table of names (``limits.inputs.*`` covers ``limits.inputs.M_b``). Keys of derived values (the
+table of names (``limits.inputs.*`` covers ``limits.inputs.M_b``, ``crane.inputs.*.winch_radius``
+covers ``crane.inputs.M_w.winch_radius``). Keys of derived values (the
 winch's inertia on l, ...) are spelled as their formula; :func:`derived` checks them. A new key
 gets its range by adding a line here.
 """
 
 
 def bounds_of(key: str) -> Bounds | None:
-    """The :data:`BOUNDS` entry of ``key`` (indices dropped; ``table.*`` as the fallback)."""
+    """The :data:`BOUNDS` entry of ``key``: indices dropped, then the exact key, then the first
+    entry whose ``*`` parts stand for ``key``'s names there (``crane.inputs.*.winch_radius``)."""
     bare = re.sub(r"\[[^\]]*\]", "", key)
     if bare in BOUNDS:
         return BOUNDS[bare]
-    table, _, _ = bare.rpartition(".")
-    return BOUNDS.get(f"{table}.*") if table else None
+    parts = bare.split(".")
+    for pattern, bounds in BOUNDS.items():
+        wanted = pattern.split(".")
+        same_length = "*" in wanted and len(wanted) == len(parts)
+        if same_length and all(w in ("*", p) for w, p in zip(wanted, parts, strict=True)):
+            return bounds
+    return None
 
 
 def _check_bounds(value: float, key: str, shown: Any) -> None:

@@ -120,6 +120,17 @@ def test_every_numeric_key_has_a_range() -> None:
     assert bounds_of("plant.wind.times[7]") is BOUNDS["plant.wind.times"]
 
 
+def test_a_star_stands_for_one_name_anywhere_in_a_key(monkeypatch) -> None:
+    from crane_sim.checks import Bounds
+
+    radius = Bounds(1e-3, 10.0, "m")
+    monkeypatch.setitem(BOUNDS, "crane.inputs.*.winch_radius", radius)
+    assert bounds_of("crane.inputs.M_w.winch_radius") is radius
+    assert bounds_of("crane.inputs.M_w.joint") is None
+    assert bounds_of("crane.inputs.winch_radius") is None  # a * is exactly one name
+    assert bounds_of("limits.inputs.F") is BOUNDS["limits.inputs.*"]
+
+
 def test_a_table_of_names_takes_its_range_from_a_star_entry(monkeypatch) -> None:
     from crane_sim.checks import Bounds, number
 
