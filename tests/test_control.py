@@ -14,7 +14,7 @@ from crane_sim.control.plant import Plant, PlantOptions
 from crane_sim.inverse.servo import ServoOptions, ServoSolver
 from crane_sim.io.scenario import ControlSpec, PlantSpec, load_scenario
 from crane_sim.model.crane import CraneModel
-from crane_sim.runner import StoppedRunError, run
+from crane_sim.runner import StoppedRunError, plant_crane, run
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -73,13 +73,41 @@ def perturbed():
     return load_scenario(SCENARIOS / "perturbed_offset_damping.toml")
 
 
-def test_hybrid_control_removes_the_initial_offset(perturbed) -> None:
-    """Section 6.3 / Fig. 6: the 0.5 m offset is damped; larger β tracks closer (Fig. 7)."""
+@pytest.fixture(scope="module")
+def literal():
+    """Fig. 6 with the paper's D_α = 15 read as N·m·s on the winch angle (1500 N·s/m on l)."""
+    return load_scenario(SCENARIOS / "perturbed_offset_damping_literal.toml")
+
+
+def test_fig6_offset_is_damped_and_vanishes_at_the_target(perturbed) -> None:
+    """Section 6.3 / Fig. 6 with D_α = 15 N·s/m on l: the 0.5 m offset "is quickly damped", M_b is
+    not changed, F and M_w differ from the feedforward while s, l move and the differences
+    "vanish at the target point"."""
+    results = run(perturbed)
+    t, ez = results.t, results["ez"]
+    # the plant's damping on l is D_α / r_w² = 0.15 N·m·s / (0.1 m)² = 15 N·s/m, force −15 l̇
+    assert plant_crane(perturbed).damping_vector == pytest.approx(
+        [0.0, 75.0, 15.0, 0.0, 0.0], rel=1e-12
+    )
+    assert ez[0] == pytest.approx(0.5, abs=1e-9)
+    # measured: e_z(2 s) = −33.4 mm, max |e_z| from 5 s 57.4 mm; at 20 s e = (1.75, −6.0, 1.7) mm
+    assert ez[np.argmin(np.abs(t - 2.0))] == pytest.approx(-0.0334, abs=0.002)
+    assert np.abs(ez[t >= 5.0 - 1e-9]).max() <= 0.1
+    for axis in ("ex", "ey", "ez"):
+        assert abs(results[axis][-1]) <= 0.01, axis
+    assert np.abs(results["M_b"] - results["M_b_ff"]).max() < 2.0  # of a 187 N·m peak
+    assert np.abs(results["F"] - results["F_ff"]).max() > 5.0  # D_s compensated
+    assert abs(results["M_w"][-2] - results["M_w_ff"][-2]) < 0.05  # of 98 N·m: l̇ → 0
+
+
+def test_literal_winch_damping_is_held_but_not_damped_away(literal) -> None:
+    """The paper's D_α = 15 read as N·m·s on the winch angle (1500 N·s/m on l): stable, the offset
+    is held within bounds; larger β tracks closer (Fig. 7)."""
     finals = {}
     # measured: β = 10 max |ex|, |ey| 7.6, 6.7 mm, |ez| after 3 s 282 mm; β = 30: 3.1, 3.4, 142 mm
     bounds = {10.0: (0.009, 0.30), 30.0: (0.004, 0.16)}
     for beta, (horizontal, vertical) in bounds.items():
-        results = run(replace(perturbed, control=ControlSpec(mode="hybrid", beta=beta)))
+        results = run(replace(literal, control=ControlSpec(mode="hybrid", beta=beta)))
         ez = results["ez"]
         assert ez[0] == pytest.approx(0.5, abs=1e-9)
         assert np.abs(ez[results.t > 3.0]).max() < vertical
@@ -150,8 +178,8 @@ def test_non_finite_control_is_named(crane: CraneModel, loop: str) -> None:
         simulate(Plant(crane.system), q0, t, reference, feedforward, None)
 
 
-def test_stopped_sample_has_no_input_and_the_summary_stays_finite(perturbed) -> None:
-    wild = replace(perturbed, control=ControlSpec(mode="hybrid", beta=3000.0))
+def test_stopped_sample_has_no_input_and_the_summary_stays_finite(literal) -> None:
+    wild = replace(literal, control=ControlSpec(mode="hybrid", beta=3000.0))
     with pytest.raises(ClosedLoopError, match=r"control diverged at t = [0-9.]+ s: M_\w") as err:
         run(wild)
     partial = err.value.results

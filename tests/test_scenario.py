@@ -88,7 +88,7 @@ def test_shipped_scenarios_hold_the_paper_data() -> None:
     assert perturbed.closed_loop
     assert perturbed.plant is not None
     assert perturbed.plant.initial_offset == (0.0, 0.0, 0.5)
-    assert perturbed.plant.damping(perturbed.crane) == (0.0, 75.0, 15.0)
+    assert perturbed.plant.damping(perturbed.crane) == (0.0, 75.0, 0.15)
     assert perturbed.plant.wind is None
 
     wind = load_scenario(REPO / "scenarios" / "wind_gust.toml")

@@ -96,7 +96,7 @@ def test_cases_are_the_grid_product_in_file_order(tmp_path: Path) -> None:
         alpha = math.sqrt(8 * beta)  # α and γ follow β (the base file leaves them out)
         assert scenario.control.gains == pytest.approx((alpha, beta, alpha * beta / 32), rel=1e-15)
         assert scenario.plant.trolley_damping == damping
-        assert scenario.plant.winch_damping == 15.0  # the rest is the base scenario's
+        assert scenario.plant.winch_damping == 0.15  # the rest is the base scenario's
         assert scenario.plant.initial_offset == (0.0, 0.0, 0.5)
         assert scenario.trajectory.duration == 12.0
     nested = "[grid]\ncontrol.beta = [10, 30]\nplant.trolley_damping = [0, 75.5]\n"
