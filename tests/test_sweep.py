@@ -36,9 +36,9 @@ SWEEPS = SCENARIOS / "sweeps"
 
 
 def tiny_base(folder: Path, *, control_extra: str = "") -> Path:
-    """The perturbed scenario shortened to 12 s (τ0 = 4 s) at Δt = 0.04: 300 steps, ok for β = 10
-    and 30; β = 3000 fails within the first second."""
-    text = (SCENARIOS / "perturbed_offset_damping.toml").read_text(encoding="utf-8")
+    """The perturbed scenario with the literal (heavy) winch damping shortened to 12 s (τ0 = 4 s)
+    at Δt = 0.04: 300 steps, ok for β = 10 and 30; β = 3000 fails within the first second."""
+    text = (SCENARIOS / "perturbed_offset_damping_literal.toml").read_text(encoding="utf-8")
     for old, new in (
         ("duration = 20.0", "duration = 12.0"),
         ("accel_time = 5.0", "accel_time = 4.0"),
@@ -96,7 +96,7 @@ def test_cases_are_the_grid_product_in_file_order(tmp_path: Path) -> None:
         alpha = math.sqrt(8 * beta)  # α and γ follow β (the base file leaves them out)
         assert scenario.control.gains == pytest.approx((alpha, beta, alpha * beta / 32), rel=1e-15)
         assert scenario.plant.trolley_damping == damping
-        assert scenario.plant.winch_damping == 0.15  # the rest is the base scenario's
+        assert scenario.plant.winch_damping == 15.0  # the rest is the base scenario's
         assert scenario.plant.initial_offset == (0.0, 0.0, 0.5)
         assert scenario.trajectory.duration == 12.0
     nested = "[grid]\ncontrol.beta = [10, 30]\nplant.trolley_damping = [0, 75.5]\n"
@@ -115,7 +115,7 @@ def test_gains_given_in_the_base_file_are_kept(tmp_path: Path) -> None:
 def test_shipped_sweeps() -> None:
     fig7 = load_sweep(SWEEPS / "gain_study_fig7.toml")
     assert fig7.base.name == "perturbed_offset_damping"
-    assert fig7.grid == (("control.beta", (5, 10, 20, 30, 50, 100)),)
+    assert fig7.grid == (("control.beta", (5, 10, 30, 100, 1000, 3000)),)
     fig10 = load_sweep(SWEEPS / "gain_study_fig10.toml")
     assert [case_scenario(fig10, c).control.beta for c in iter_cases(fig10)] == [
         10,

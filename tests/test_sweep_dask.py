@@ -175,7 +175,7 @@ def test_gain_study_on_the_cluster_keeps_runs_and_overlays_errors(cluster, tmp_p
     study = run_sweep(replace(fig7, grid=(("control.beta", (5, 10, 30)),)), scheduler=cluster)
     final_ez = [abs(c.figures()["final_ez_m"]) for c in study.cases]
     assert final_ez[0] > final_ez[1] > final_ez[2]
-    assert final_ez[1] == pytest.approx(0.168, abs=0.01)  # β = 10 leaves ~0.17 m (DESIGN.md)
+    assert final_ez[1] == pytest.approx(0.00168, abs=3e-4)  # β = 10 leaves 1.7 mm (Fig. 6)
 
 
 def test_a_killed_worker_loses_no_case(cluster, tmp_path: Path) -> None:
