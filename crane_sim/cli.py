@@ -119,6 +119,16 @@ of the casadi twin, solved by IPOPT; it is never slower than profile. A request 
 meet (a bound below what holding the load at rest needs, a target out of reach) exits 1 naming
 the limit."""
 
+COMPARE_DESCRIPTION = """\
+Overlay two or more runs in the layout of the paper's Figs. 4 and 5 (maneuvers 1 and 2 together)
+and write to DIR:
+  figures/compare_paths.png   the load paths of every run: top view and 3D view (closed-loop
+                              runs: the actual path dashed beside the reference)
+  figures/compare_motion.png  the crane's coordinates and inputs over time, one curve per run
+A RUN is a run folder of 'crane-sim run' or a scenario, which is run first (nothing is written
+for it). The runs must be of cranes with the same coordinates and inputs; they may differ in
+duration and time step. The folder is written all or nothing."""
+
 SWEEP_DESCRIPTION = """\
 Run a base scenario once per case of a sweep file on Dask and write to DIR:
   sweep.csv       one row per case: the grid and sampled values, status ("ok" or "failed at
@@ -366,7 +376,59 @@ def build_parser() -> argparse.ArgumentParser:
         "--quiet", "-q", action="store_true", help="no report: print only the output folder"
     )
     plan.set_defaults(handler=_cmd_plan)
+
+    compare = commands.add_parser(
+        "compare",
+        help="overlay several runs in the layout of the paper's Figs. 4 and 5",
+        description=COMPARE_DESCRIPTION,
+        epilog=(
+            "examples:\n"
+            "  crane-sim compare maneuver1_cylindrical maneuver2_line --out runs/m1_m2\n"
+            "  crane-sim compare runs/m1 runs/m1_bdf4 --label bdf1 --label bdf4\n"
+            "  crane-sim compare runs/m1 runs/m2 --figure-format svg"
+        ),
+        formatter_class=formatter,
+    )
+    compare.add_argument(
+        "runs",
+        metavar="RUN",
+        nargs="+",
+        help="a run folder (trajectory.csv, summary.json) or a scenario (a .toml file or the name "
+        "of a shipped one: run first, nothing written for it); two or more",
+    )
+    compare.add_argument(
+        "--label",
+        metavar="TEXT",
+        action="append",
+        help="legend label of each RUN, in order (default: the scenario names)",
+    )
+    compare.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        help="output folder (default: runs/compare_<name>_<name>...); an existing compare "
+        "folder there is replaced, any other existing content is refused",
+    )
+    _figure_options(compare)
+    compare.set_defaults(handler=_cmd_compare)
     return parser
+
+
+def _figure_options(parser: argparse.ArgumentParser) -> None:
+    """--figure-format and --titles, for every command that draws figures."""
+    from crane_sim.io.compare import FIGURE_FORMATS
+
+    parser.add_argument(
+        "--figure-format",
+        choices=FIGURE_FORMATS,
+        default="png",
+        help="file format of the figures (default: png; svg and pdf are vector graphics)",
+    )
+    parser.add_argument(
+        "--titles",
+        action="store_true",
+        help="give each figure a title saying what it shows (default: none, as in a paper)",
+    )
 
 
 def _version() -> str:
@@ -692,6 +754,57 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
         file=out,
     )
     print(f"output folder: {folder}", file=out)
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
+    from crane_sim.io.compare import CompareError, Run, read_run, write_comparison
+    from crane_sim.io.folders import staged_folder
+    from crane_sim.io.scenario import Scenario, load_scenario, resolve_scenario
+    from crane_sim.runner import StoppedRunError, run
+
+    if len(args.runs) < 2:
+        raise CompareError(f"compare needs two runs or more, got {len(args.runs)}: {args.runs[0]}")
+    if args.label is not None and len(args.label) != len(args.runs):
+        raise CompareError(
+            f"--label given {len(args.label)} times for {len(args.runs)} runs: give one per run"
+        )
+    loaded: list[tuple[str, str, Any]] = []  # (RUN as given, its name, Results or Scenario)
+    for spec in args.runs:
+        if Path(spec).is_dir():
+            results = read_run(spec)
+            name = (results.summary.get("scenario") or {}).get("name") or Path(spec).name
+            loaded.append((spec, name, results))
+            continue
+        try:
+            source = resolve_scenario(spec)
+        except ScenarioError as exc:
+            raise CompareError(f"{spec}: no such run folder, nor a scenario ({exc})") from None
+        scenario = load_scenario(source)
+        loaded.append((spec, scenario.name, scenario))
+    names = [name for _, name, _ in loaded]
+    labels = args.label or [name if names.count(name) == 1 else spec for spec, name, _ in loaded]
+    default = "compare_" + "_".join(_folder_name(name) for name in names)
+    folder = args.out if args.out is not None else Path("runs") / default[:120]
+    with claim_folder(folder):
+        check_output_folder(folder, "compare")  # before running anything
+        runs = []
+        for label, (spec, _, item) in zip(labels, loaded, strict=True):
+            if not isinstance(item, Scenario):
+                runs.append(Run(label, item))
+                continue
+            try:
+                results = run(item)
+            except StoppedRunError as exc:  # drawn up to where it stopped
+                results = exc.results
+                print(f"{spec}: {exc}; drawn up to t = {results.t[-1]:.4g} s", file=out)
+            runs.append(Run(label, results))
+        with staged_folder(folder, "compare") as staging:
+            written = write_comparison(
+                runs, staging, titles=args.titles, figure_format=args.figure_format
+            )
+    for path in written:
+        print(Path(folder) / path.relative_to(path.parents[1]), file=out)
     return EXIT_OK
 
 

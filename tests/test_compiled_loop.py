@@ -68,7 +68,7 @@ def test_compiled_loop_agrees_with_the_pinocchio_reference(name: str) -> None:
     ],
 )
 def test_a_stopped_compiled_loop_stops_like_the_reference(change, message) -> None:
-    scenario = load_scenario("perturbed_offset_damping")
+    scenario = load_scenario("perturbed_offset_damping_literal")  # diverges, not Newton, at β 3000
     model = CraneModel.from_parameters(scenario.crane)
     sol = solve_inverse(scenario, model)
     crane, plant = make_plant(scenario)

@@ -101,21 +101,36 @@ class Panel:
     levels: tuple[float, ...] = ()
 
 
-def _style(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
+def _style(
+    ax: Any, xlabel: str, ylabel: str, title: str | None = None, legend: bool = True
+) -> None:
     """Common axis styling: labels with units, light grid, legend when lines are labelled."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.35, linewidth=0.6)
-    if any(not h.get_label().startswith("_") for h in ax.get_legend_handles_labels()[0]):
+    if legend and any(not h.get_label().startswith("_") for h in ax.get_legend_handles_labels()[0]):
         ax.legend(fontsize="small", loc="best")
 
 
+def _figure_legend(fig: Figure, ax: Any, top_in: float) -> None:
+    """One legend of ``ax``'s labelled lines for the whole figure, in a row above the panels
+    (``top_in`` inches below the figure's top edge), outside every panel's data."""
+    handles, labels = ax.get_legend_handles_labels()
+    height = fig.get_size_inches()[1]
+    fig.legend(
+        handles, labels, loc="upper center", ncols=min(len(labels), 4), fontsize="small",
+        frameon=False, bbox_to_anchor=(0.5, 1.0 - top_in / height),
+    )  # fmt: skip
+
+
 def _save(fig: Figure, path: Path) -> Path:
-    """Render with Agg and write the PNG (zlib level 1: a third of the time of the default 6)."""
+    """Render with Agg and write the figure in the format of ``path``'s suffix (PNG: zlib level 1,
+    a third of the time of the default 6; SVG and PDF: vector graphics)."""
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
+    png = {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if path.suffix == ".png" else {}
+    fig.savefig(path, dpi=DPI, **png)
     return path
 
 
@@ -151,12 +166,15 @@ def _time_figure(
     *,
     ncols: int = 1,
     marks: Iterable[float] = (),
+    shared_legend: bool = False,
 ) -> Path:
-    """Grid of time-series panels (row-major), vertical dotted lines at the times in ``marks``."""
+    """Grid of time-series panels (row-major), vertical dotted lines at the times in ``marks``;
+    ``shared_legend``: one legend (of the first panel's curves) above the panels, none in them."""
     nrows = -(-len(panels) // ncols)
     fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * nrows + 0.6))
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
-    _fixed_layout(fig, nrows, ncols, title.count("\n") + 1)
+    title_lines = title.count("\n") + 1 if title else 0
+    _fixed_layout(fig, nrows, ncols, title_lines + int(shared_legend))
     marks = tuple(marks)
     for ax, panel in zip(axes, panels, strict=False):
         for mark in marks:
@@ -167,10 +185,13 @@ def _time_figure(
         for k, level in enumerate(panel.levels):
             ax.axhline(level, label="limit" if k == 0 else None, **_LIMIT_STYLE)
         ax.set_xlim(min(ct[0] for ct in times), max(ct[-1] for ct in times))
-        _style(ax, _TIME_LABEL, panel.ylabel)
+        _style(ax, _TIME_LABEL, panel.ylabel, legend=not shared_legend)
     for ax in axes[len(panels) :]:
         ax.set_visible(False)
-    fig.suptitle(title)
+    if title:
+        fig.suptitle(title)
+    if shared_legend:
+        _figure_legend(fig, axes[0], MARGIN_IN["top"] + TITLE_LINE_IN * title_lines)
     return _save(fig, path)
 
 

@@ -1,0 +1,208 @@
+"""Several runs overlaid in the layout of the paper's Figs. 4 and 5 (maneuvers 1 and 2 together).
+
+``write_comparison(runs, folder)`` writes into ``folder / "figures"``:
+
+* ``compare_paths.<ext>``: the load paths of every run (Fig. 4: top view and 3D view; the actual
+  path beside the reference in closed-loop runs), start and target marked;
+* ``compare_motion.<ext>``: the crane's coordinates and inputs over time (Fig. 5), one curve per
+  run, in the runs' own names and units.
+
+A run is a :class:`~crane_sim.io.results.Results` with a label; :func:`read_run` reads one from a
+run folder (``trajectory.csv`` and ``summary.json``). The runs must be of cranes with the same
+coordinates and inputs (the CSV's columns): a figure of M_b against a gantry's F_x would compare
+nothing. Every mistake is a one-line :class:`CompareError`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from crane_sim.errors import ScenarioError
+from crane_sim.io.plots import (
+    _QUANTITIES,
+    FIGURES_DIR,
+    Curve,
+    Panel,
+    _fixed_layout,
+    _save,
+    _style,
+    _time_figure,
+)
+from crane_sim.io.results import Results
+
+__all__ = ["CompareError", "Run", "crane_names", "read_run", "write_comparison"]
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+class CompareError(ScenarioError):
+    """The runs cannot be overlaid (missing folder, unreadable files, different cranes)."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run to overlay: its legend label and its results."""
+
+    label: str
+    results: Results
+
+
+def read_run(folder: str | Path) -> Results:
+    """The ``trajectory.csv`` and ``summary.json`` of a run folder as :class:`Results`.
+
+    Raises:
+        CompareError: no such folder, a file missing, or a file that is not what crane-sim writes.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise CompareError(f"run folder not found: {folder}")
+    csv, summary_path = folder / "trajectory.csv", folder / "summary.json"
+    for path in (csv, summary_path):
+        if not path.is_file():
+            raise CompareError(f"{folder} is not a run folder: it has no {path.name}")
+    try:
+        with csv.open(encoding="utf-8") as fh:
+            header = fh.readline().strip().split(",")
+        table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise CompareError(f"{folder}: cannot read the run ({exc})") from None
+    if table.shape[1] != len(header) or table.shape[0] < 2:
+        raise CompareError(
+            f"{csv}: {table.shape[1]} columns under a header of {len(header)} names and "
+            f"{table.shape[0]} rows; expected a trajectory.csv of crane-sim (2 rows or more)"
+        )
+    columns = {name: table[:, k].copy() for k, name in enumerate(header)}
+    try:
+        return Results(columns=columns, summary=summary)
+    except ValueError as exc:
+        raise CompareError(f"{csv}: {exc}") from None
+
+
+def crane_names(results: Results) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(coordinates, inputs) of a run, read from its CSV's layout: t, the coordinates, their rates
+    d<name>, the inputs, then the load columns from x on."""
+    names = list(results.columns)
+    coordinates = tuple(c for c in names[1:] if f"d{c}" in results.columns)
+    end = names.index("x")
+    start = names.index(f"d{coordinates[-1]}") + 1
+    return coordinates, tuple(names[start:end])
+
+
+def _check_same_crane(runs: Sequence[Run]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The coordinates and inputs every run shares; CompareError naming the first that differs."""
+    first = runs[0]
+    names = crane_names(first.results)
+    for run in runs[1:]:
+        other = crane_names(run.results)
+        for what, mine, theirs in zip(("coordinates", "inputs"), names, other, strict=True):
+            if mine != theirs:
+                raise CompareError(
+                    f"{run.label} has the {what} ({', '.join(theirs)}) but {first.label} has "
+                    f"({', '.join(mine)}): only runs of cranes with the same coordinates and "
+                    "inputs can be overlaid"
+                )
+    return names
+
+
+def _label(name: str) -> tuple[str, float]:
+    """(axis label with unit, factor from SI) of a column; an unknown name is shown as it is."""
+    return _QUANTITIES.get(name, (name, 1.0))
+
+
+def _motion_figure(runs: Sequence[Run], names: Sequence[str], path: Path, title: str) -> Path:
+    """Fig. 5's layout: a panel per coordinate and input, one curve per run, two columns."""
+    panels = []
+    for name in names:
+        label, factor = _label(name)
+        curves = tuple(Curve(r.results[name] * factor, r.label, t=r.results.t) for r in runs)
+        panels.append(Panel(label, curves))
+    return _time_figure(runs[0].results.t, panels, title, path, ncols=2, shared_legend=True)
+
+
+def _paths_figure(runs: Sequence[Run], path: Path, title: str) -> Path:
+    """Fig. 4's layout: the reference load paths of every run (and the actual ones of closed
+    loops, dashed), top view and 3D view, start and target of each marked."""
+    fig = Figure(figsize=(12.5, 5.8))
+    margins = {"left": 0.75, "right": 0.8, "bottom": 0.5, "top": 0.3}  # the 3D z label: right
+    _fixed_layout(fig, 1, 2, 1 if title else 0, margins, {"row": 0.0, "col": 0.9})
+    top = fig.add_subplot(1, 2, 1)
+    view = fig.add_subplot(1, 2, 2, projection="3d")
+    colors = [f"C{k % 10}" for k in range(len(runs))]
+    for run, color in zip(runs, colors, strict=True):
+        res = run.results
+        ref = np.vstack([res["x_ref"], res["y_ref"], res["z_ref"]])
+        top.plot(*ref[:2], color=color, linewidth=2.0, label=run.label)
+        view.plot(*ref, color=color, linewidth=2.0, label=run.label)
+        if "ex" in res.columns:
+            actual = np.vstack([res["x"], res["y"], res["z"]])
+            style = {"color": color, "linewidth": 1.0, "linestyle": "--"}
+            top.plot(*actual[:2], label=f"{run.label}, actual", **style)
+            view.plot(*actual, **style)
+        for k, marker in ((0, "o"), (-1, "s")):
+            top.plot(*ref[:2, k], marker, color=color, markersize=6)
+            view.plot(*ref[:, k], marker, color=color, markersize=6)
+    top.plot([], [], "ko", markersize=6, label="start")
+    top.plot([], [], "ks", markersize=6, label="target")
+    top.set_aspect("equal", adjustable="datalim")
+    _style(top, "x [m]", "y [m]", "top view")
+    view.set_zlabel("z [m]")
+    view.set_aspect("equal")
+    _style(view, "x [m]", "y [m]", "3D view")
+    if view.get_legend() is not None:
+        view.get_legend().remove()  # one legend, in the top view
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def write_comparison(
+    runs: Sequence[Run], folder: str | Path, *, titles: bool = False, figure_format: str = "png"
+) -> list[Path]:
+    """Overlay ``runs`` in the layout of Figs. 4 and 5; write the figures, return their paths.
+
+    Args:
+        runs: two or more runs of cranes with the same coordinates and inputs; labels unique.
+        folder: the figures go to ``folder / "figures"`` (created).
+        titles: give each figure a title naming what it shows (default: none, for a paper).
+        figure_format: "png", "svg" or "pdf".
+
+    Raises:
+        CompareError: fewer than two runs, labels not unique, different cranes, unknown format.
+    """
+    if len(runs) < 2:
+        raise CompareError(f"compare needs two runs or more, got {len(runs)}")
+    labels = [r.label for r in runs]
+    repeated = sorted({label for label in labels if labels.count(label) > 1})
+    if repeated:
+        raise CompareError(
+            f"runs to compare need different labels; repeated: {', '.join(repeated)} "
+            "(give each run one with --label)"
+        )
+    if figure_format not in FIGURE_FORMATS:
+        raise CompareError(
+            f"figure format must be one of {', '.join(FIGURE_FORMATS)}, got {figure_format!r}"
+        )
+    coordinates, inputs = _check_same_crane(runs)
+    out = Path(folder) / FIGURES_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    names = " vs ".join(labels)
+    return [
+        _paths_figure(
+            runs,
+            out / f"compare_paths.{figure_format}",
+            f"Reference load paths: {names}" if titles else "",
+        ),
+        _motion_figure(
+            runs,
+            (*coordinates, *inputs),
+            out / f"compare_motion.{figure_format}",
+            f"Crane motion and control: {names}" if titles else "",
+        ),
+    ]
