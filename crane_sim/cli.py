@@ -758,8 +758,9 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
-    from crane_sim.io.compare import CompareError, Run, read_run, write_comparison
+    from crane_sim.io.compare import CompareError, Run, write_comparison
     from crane_sim.io.folders import staged_folder
+    from crane_sim.io.run_folder import read_run
     from crane_sim.io.scenario import Scenario, load_scenario, resolve_scenario
     from crane_sim.runner import StoppedRunError, run
 

@@ -11,8 +11,9 @@ import pytest
 from conftest import one_error_line
 
 from crane_sim.cli import main
-from crane_sim.io.compare import crane_names, read_run
+from crane_sim.io.compare import crane_names
 from crane_sim.io.folders import MANIFEST
+from crane_sim.io.run_folder import read_run
 
 FAST = ["--method", "flat", "--no-rerun", "--no-figures", "--quiet"]
 

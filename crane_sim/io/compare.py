@@ -7,15 +7,14 @@
 * ``compare_motion.<ext>``: the crane's coordinates and inputs over time (Fig. 5), one curve per
   run, in the runs' own names and units.
 
-A run is a :class:`~crane_sim.io.results.Results` with a label; :func:`read_run` reads one from a
-run folder (``trajectory.csv`` and ``summary.json``). The runs must be of cranes with the same
+A run is a :class:`~crane_sim.io.results.Results` with a label
+(:func:`crane_sim.io.run_folder.read_run` reads one from a run folder). The runs must be of cranes with the same
 coordinates and inputs (the CSV's columns): a figure of M_b against a gantry's F_x would compare
 nothing. Every mistake is a one-line :class:`CompareError`.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,7 @@ from crane_sim.io.plots import (
 )
 from crane_sim.io.results import Results
 
-__all__ = ["CompareError", "Run", "crane_names", "read_run", "write_comparison"]
+__all__ = ["CompareError", "Run", "crane_names", "write_comparison"]
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
 
@@ -51,38 +50,6 @@ class Run:
 
     label: str
     results: Results
-
-
-def read_run(folder: str | Path) -> Results:
-    """The ``trajectory.csv`` and ``summary.json`` of a run folder as :class:`Results`.
-
-    Raises:
-        CompareError: no such folder, a file missing, or a file that is not what crane-sim writes.
-    """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise CompareError(f"run folder not found: {folder}")
-    csv, summary_path = folder / "trajectory.csv", folder / "summary.json"
-    for path in (csv, summary_path):
-        if not path.is_file():
-            raise CompareError(f"{folder} is not a run folder: it has no {path.name}")
-    try:
-        with csv.open(encoding="utf-8") as fh:
-            header = fh.readline().strip().split(",")
-        table = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
-        summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise CompareError(f"{folder}: cannot read the run ({exc})") from None
-    if table.shape[1] != len(header) or table.shape[0] < 2:
-        raise CompareError(
-            f"{csv}: {table.shape[1]} columns under a header of {len(header)} names and "
-            f"{table.shape[0]} rows; expected a trajectory.csv of crane-sim (2 rows or more)"
-        )
-    columns = {name: table[:, k].copy() for k, name in enumerate(header)}
-    try:
-        return Results(columns=columns, summary=summary)
-    except ValueError as exc:
-        raise CompareError(f"{csv}: {exc}") from None
 
 
 def crane_names(results: Results) -> tuple[tuple[str, ...], tuple[str, ...]]:

@@ -25,10 +25,9 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from crane_sim.io.folders import OutputFolderError
 from crane_sim.io.results import Results
+from crane_sim.io.run_folder import read_run
 from crane_sim.studies.spec import Sweep, jsonable
 
 __all__ = ["CASES_DIR", "PART_CSV", "PartStore", "case_folder_name", "cell", "partial_folder"]
@@ -60,17 +59,6 @@ def cell(value: Any) -> str:
 def case_folder_name(case_id: str) -> str:
     """A case id as a folder name."""
     return re.sub(r"[^\w.=,+-]+", "_", case_id).strip("._") or "case"
-
-
-def _read_results(folder: Path) -> Results:
-    """The trajectory.csv and summary.json of a case folder as Results."""
-    path = folder / "trajectory.csv"
-    with path.open(encoding="utf-8") as fh:
-        header = fh.readline().strip().split(",")
-    table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    columns = {name: table[:, k].copy() for k, name in enumerate(header)}
-    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-    return Results(columns=columns, summary=summary)
 
 
 class PartStore:
@@ -160,7 +148,7 @@ class PartStore:
 
     def results(self, case_id: str) -> Results | None:
         folder = self.case_folder(case_id)
-        return None if folder is None else _read_results(folder)
+        return None if folder is None else read_run(folder)
 
     def append(self, row: dict[str, Any], results: Results | None = None) -> None:
         """Keep one finished case: its folder first (when given), then its row, flushed."""
