@@ -140,6 +140,23 @@ def test_wind_gust_is_compensated() -> None:
     assert results["ex"][np.argmin(np.abs(results.t - 10.0))] < 0  # pushed along −X
 
 
+def test_a_wind_that_stays_on_leaves_the_rope_out_of_plumb_at_the_target() -> None:
+    """Section 6.3 / Fig. 9 with the force still on at t = 20 s (wind_blow): Δx up to 33 mm (its
+    level is chosen for that), Δy within the paper's 0.4 mm; at the target the rope is out of
+    plumb and φ, s differ from the reference motion, as the paper describes."""
+    results = run(load_scenario(SCENARIOS / "wind_blow.toml"))
+    errors = results.summary["closed_loop"]["max_abs_error_m"]
+    # measured: 32.985, 0.256, 0.563 mm; at 20 s φ −4.16°, s −185 mm off, θ1 −5.86°, θ2 5.04°
+    assert errors["x"] == pytest.approx(0.033, abs=0.0005)
+    assert errors["y"] < 0.0004 and errors["z"] < 0.0007
+    feedforward = results.extra["feedforward"].q
+    assert np.degrees(results["phi"][-1] - feedforward[0][-1]) == pytest.approx(-4.16, abs=0.05)
+    assert results["s"][-1] - feedforward[1][-1] == pytest.approx(-0.185, abs=0.002)
+    swing = np.hypot(results["theta1"][-1], results["theta2"][-1])
+    # the rope leans with the wind: tan(lean) ≈ F / (m g) = 133 / 981
+    assert np.tan(swing) == pytest.approx(133.0 / 981.0, rel=0.02)
+
+
 def test_diverging_loop_stops_with_time_and_keeps_results(perturbed) -> None:
     wild = replace(perturbed, control=ControlSpec(mode="hybrid", beta=3000.0))
     with pytest.raises(StoppedRunError, match=r"at t = [0-9.]+ s") as err:

@@ -12,6 +12,7 @@ from rerun.chunk import RrdReader
 import crane_sim
 from crane_sim.io import plots, rerun_log
 from crane_sim.io.results import Results
+from crane_sim.io.wind_series import wind_force
 from crane_sim.runner import run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -231,3 +232,25 @@ def test_spawn_failure_prints_hint(
     monkeypatch.setattr(rerun_log.subprocess, "Popen", broken)
     path = rerun_log.write_recording(results, tmp_path, spawn=True)
     assert capsys.readouterr().out.strip().endswith(rerun_log.open_hint(path))
+
+
+@pytest.fixture(scope="module")
+def windy() -> Results:
+    """Maneuver 2 under hybrid control with the sin² gust along −X (section 6.3, Figs. 8-9)."""
+    return run(crane_sim.load_scenario("wind_gust"))
+
+
+def test_wind_force_is_the_scenario_gust_at_the_samples(
+    windy: Results, results: Results, tmp_path: Path
+) -> None:
+    force = wind_force(windy)
+    assert force.shape == (3, windy.t.size)
+    at = {t: np.argmin(np.abs(windy.t - t)) for t in (4.0, 7.5, 10.0, 16.0)}
+    # F = 100 sin²(π (t − 5) / 10) N along −X, zero outside [5, 15] s
+    assert force[:, at[10.0]] == pytest.approx([-100.0, 0.0, 0.0], abs=1e-9)
+    assert force[0, at[7.5]] == pytest.approx(-50.0, abs=1e-9)
+    assert force[:, at[4.0]] == pytest.approx([0.0, 0.0, 0.0]) == force[:, at[16.0]]
+    assert wind_force(results) is None  # no [plant] wind
+    paths = plots.write_figures(windy, tmp_path)
+    assert "fig8_wind.png" in [p.name for p in paths]
+    check_png(tmp_path / "figures" / "fig8_wind.png")

@@ -9,7 +9,8 @@
 * ``fig5_motion.png``: φ, s, l, θ1, θ2 and M_b, F, M_w over time (4 × 2 panels, angles in degrees);
 * closed-loop runs only: ``fig6_closed_loop.png`` (all ``CLOSED_LOOP_COLUMNS`` present: actual load
   position against the reference, applied inputs against their feedforward part) and
-  ``errors.png`` (columns ex, ey, ez present: load errors e = actual − reference in mm).
+  ``errors.png`` (columns ex, ey, ez present: load errors e = actual − reference in mm);
+* runs whose plant has wind: ``fig8_wind.png``, the force on the load over time (Fig. 8).
 
 ``write_gain_study(cases, folder, name)`` overlays the load errors of several closed-loop runs
 (the paper's Figs. 7 and 10) in ``folder / "figures" / f"{name}.png"``.
@@ -31,6 +32,7 @@ from matplotlib.figure import Figure
 
 from crane_sim.io.forked import ForkedWriter
 from crane_sim.io.results import CLOSED_LOOP_COLUMNS, Results
+from crane_sim.io.wind_series import wind_force
 from crane_sim.plan.paths import RestToRestProfile
 
 __all__ = ["ERROR_COLUMNS", "FIGURES_DIR", "limits_figure", "write_figures", "write_gain_study"]
@@ -346,6 +348,21 @@ def fig6_closed_loop(results: Results, folder: Path) -> Path:
     )
 
 
+_FORCE_LABELS = (r"$F_{x}$ [N]", r"$F_{y}$ [N]", r"$F_{z}$ [N]")
+
+
+def fig8_wind(results: Results, folder: Path) -> Path:
+    """Fig. 8: the perturbation force (wind) on the load over time, per world axis it acts along."""
+    force = wind_force(results)
+    assert force is not None
+    acting = [k for k in range(3) if np.any(force[k] != 0.0)] or [0]
+    panels = [Panel(_FORCE_LABELS[k], (Curve(force[k]),)) for k in acting]
+    title = f"Fig. 8: profile of the perturbation force on the load ({_run_name(results)})"
+    return _time_figure(
+        results.t, panels, title, folder / "fig8_wind.png", marks=_phase_marks(results)
+    )
+
+
 def error_figure(results: Results, folder: Path) -> Path:
     """Load errors e = actual − reference over time, in mm."""
     panels = [_column_panel(results, name) for name in ERROR_COLUMNS]
@@ -429,6 +446,8 @@ def write_figures(
         writers.append(fig6_closed_loop)
     if _has(results, ERROR_COLUMNS):
         writers.append(error_figure)
+    if wind_force(results) is not None:
+        writers.append(fig8_wind)
     if processes <= 1:
         return [writer(results, out) for writer in _share(writers, *share)]
     helpers = [
@@ -449,7 +468,7 @@ def write_figures(
 
 
 _DRAWING_COST = {"fig3_profile": 5, "fig4_paths": 5, "fig5_motion": 8, "fig_limits": 8,
-                 "fig6_closed_loop": 6, "error_figure": 3}  # fmt: skip
+                 "fig6_closed_loop": 6, "error_figure": 3, "fig8_wind": 2}  # fmt: skip
 """Relative drawing time of each figure (about its number of panels; the 3D view counts more)."""
 
 

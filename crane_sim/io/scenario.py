@@ -735,7 +735,8 @@ def _parse_control(table: dict[str, Any] | None) -> ControlSpec | None:
     return ControlSpec(**table)
 
 
-def _parse_wind(value: Any) -> Wind:
+def parse_wind(value: Any) -> Wind:
+    """The wind of a [plant] table (or of summary.json's scenario): GustWind or TableWind."""
     if not isinstance(value, Mapping):
         raise ScenarioError(
             'plant.wind must be a table such as { kind = "gust", peak = 100, direction = '
@@ -767,7 +768,7 @@ def _parse_plant(table: dict[str, Any] | None) -> PlantSpec | None:
     check_keys(table, "plant", PLANT_KEYS)
     kwargs = dict(table)
     if "wind" in kwargs:
-        kwargs["wind"] = _parse_wind(kwargs["wind"])
+        kwargs["wind"] = parse_wind(kwargs["wind"])
     return PlantSpec(**kwargs)
 
 
