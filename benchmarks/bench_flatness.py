@@ -7,7 +7,7 @@ The peer is the same closed form in numpy with exact jet derivatives (benchmarks
 
 from __future__ import annotations
 
-from peers import numpy_closed_form
+from peers import RotaryConstants, numpy_closed_form
 from timing import interleaved, report
 
 import crane_sim
@@ -19,11 +19,13 @@ from crane_sim.runner import reference_path
 def main() -> None:
     scenario = crane_sim.load_scenario("maneuver1_cylindrical")
     t, reference = reference_path(scenario)
-    solver = FlatnessSolver(CraneModel.from_parameters(scenario.crane))
+    crane = CraneModel.from_parameters(scenario.crane)
+    solver = FlatnessSolver(crane)
+    constants = RotaryConstants.of(crane)
     times = interleaved(
         {
             "motion": lambda: solver.motion(t, reference),
-            "numpy": lambda: numpy_closed_form(reference, scenario.crane),
+            "numpy": lambda: numpy_closed_form(reference, constants),
         },
         repeats=15,
     )

@@ -9,20 +9,22 @@ diagnostics, no reactions, no results. Target (issue 13): run() <= 5x the peer.
 
 from __future__ import annotations
 
-from peers import numpy_closed_form
+from peers import RotaryConstants, numpy_closed_form
 from timing import interleaved, report
 
 import crane_sim
+from crane_sim.model.crane import CraneModel
 from crane_sim.runner import reference_path
 
 
 def main() -> None:
     scenario = crane_sim.load_scenario("maneuver1_cylindrical").with_overrides(method="flat")
     _, reference = reference_path(scenario)
+    constants = RotaryConstants.of(CraneModel.from_parameters(scenario.crane))
     times = interleaved(
         {
             "run": lambda: crane_sim.run(scenario),
-            "numpy": lambda: numpy_closed_form(reference, scenario.crane),
+            "numpy": lambda: numpy_closed_form(reference, constants),
         },
         repeats=15,
     )

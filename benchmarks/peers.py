@@ -75,10 +75,41 @@ def atan2(y: Jet, x: Jet) -> Jet:
     return Jet(np.arctan2(y.v, x.v), rate.v, rate.d1)
 
 
-def numpy_closed_form(reference: np.ndarray, params) -> tuple[np.ndarray, ...]:
+@dataclass(frozen=True)
+class RotaryConstants:
+    """The rotary crane's data as resolved from its URDF and the scenario (SI units)."""
+
+    load_mass: float
+    trolley_mass: float
+    bridge_inertia: float
+    gravity: float
+    winch_radius: float
+    winch_inertia: float
+    bridge_damping: float
+    trolley_damping: float
+    hoist_damping: float  # on l [N·s/m]
+
+    @classmethod
+    def of(cls, crane) -> RotaryConstants:
+        """From a CraneModel of the rotary crane (its ``describe()`` values)."""
+        values = {key: entry["value"] for key, entry in crane.describe()["values"].items()}
+        return cls(
+            load_mass=values["load_mass"],
+            trolley_mass=values["trolley_mass"],
+            bridge_inertia=values["bridge_inertia"],
+            gravity=values["gravity"],
+            winch_radius=values["M_w.winch_radius"],
+            winch_inertia=values["M_w.winch_inertia"],
+            bridge_damping=values["damping.phi"],
+            trolley_damping=values["damping.s"],
+            hoist_damping=values["damping.l"],
+        )
+
+
+def numpy_closed_form(reference: np.ndarray, params: RotaryConstants) -> tuple[np.ndarray, ...]:
     """q, q̇, q̈ (5, N) in the paper's order and u = [M_b, F, M_w] (3, N) of the rotary crane.
 
-    ``reference`` is γ_d and its derivatives (5, 3, N); ``params`` a CraneParameters.
+    ``reference`` is γ_d and its derivatives (5, 3, N).
     """
     m, g = params.load_mass, params.gravity
     gamma = [Jet(reference[0][k], reference[1][k], reference[2][k]) for k in range(3)]
@@ -103,7 +134,7 @@ def numpy_closed_form(reference: np.ndarray, params) -> tuple[np.ndarray, ...]:
     force = mt * a_radial - tension * radial.v + params.trolley_damping * s.d1
     side = mt * a_tangential - tension * tangential.v
     bridge = params.bridge_inertia * phi.d2 + s.v * side + params.bridge_damping * phi.d1
-    hoist = params.winch_inertia / rw**2 * length.d2 + params.winch_damping / rw**2 * length.d1
+    hoist = params.winch_inertia / rw**2 * length.d2 + params.hoist_damping * length.d1
     winch = rw * (hoist - tension)
     return (
         np.array([x.v for x in q]),

@@ -78,12 +78,15 @@ BOUNDS: dict[str, Bounds] = {
     # [crane]: the control model (eq. 2.1)
     "crane.load_mass": Bounds(1e-3, 1e6, "kg"),
     "crane.trolley_mass": Bounds(0.0, 1e6, "kg"),
+    "crane.bridge_mass": Bounds(0.0, 1e7, "kg"),
     "crane.bridge_inertia": Bounds(0.0, 1e9, "kg·m²"),
     "crane.winch_inertia": Bounds(0.0, 1e4, "kg·m²"),
     "crane.winch_radius": Bounds(1e-3, 10.0, "m"),
     "crane.gravity": Bounds(0.1, 100.0, "m/s²"),
-    "crane.bridge_damping": Bounds(0.0, 1e6, "N·m·s"),
-    "crane.trolley_damping": Bounds(0.0, 1e6, "N·s/m"),
+    "crane.bridge_damping": Bounds(
+        0.0, 1e6, "N·m·s or N·s/m"
+    ),  # as the first carrier turns or slides
+    "crane.trolley_damping": Bounds(0.0, 1e6, "N·s/m or N·m·s"),
     "crane.winch_damping": Bounds(0.0, 1e6, "N·m·s"),
     # [crane] derived: what the winch puts on the hoist coordinate l
     "crane.winch_inertia / crane.winch_radius²": Bounds(0.0, 1e7, "kg"),
@@ -104,11 +107,9 @@ BOUNDS: dict[str, Bounds] = {
     "control.beta": Bounds(0.0, 1e4, "1/s²", low_open=True),
     "control.alpha": Bounds(0.0, 1e3, "1/s"),
     "control.gamma": Bounds(0.0, 1e5, "1/s³"),
-    # [plant]: the real crane
+    # [plant]: the real crane (its overrides of the [crane] values: at the end of this table)
     "plant.initial_offset": Bounds(-1e3, 1e3, "m"),
-    "plant.bridge_damping": Bounds(0.0, 1e6, "N·m·s"),
-    "plant.trolley_damping": Bounds(0.0, 1e6, "N·s/m"),
-    "plant.winch_damping": Bounds(0.0, 1e6, "N·m·s"),
+    "plant.winch_inertia / crane.winch_radius²": Bounds(0.0, 1e7, "kg"),
     "plant.winch_damping / crane.winch_radius²": Bounds(0.0, 1e7, "N·s/m"),
     "plant.wind.peak": Bounds(0.0, 1e6, "N"),
     "plant.wind.direction": Bounds(),
@@ -131,6 +132,13 @@ covers ``crane.inputs.M_w.winch_radius``). Keys of derived values (the
 winch's inertia on l, ...) are spelled as their formula; :func:`derived` checks them. A new key
 gets its range by adding a line here.
 """
+BOUNDS.update(
+    {  # [plant] overrides any value of the control model's [crane] within the same range
+        f"plant.{key.split('.', 1)[1]}": bounds
+        for key, bounds in BOUNDS.items()
+        if key.startswith("crane.") and "/" not in key
+    }
+)
 
 
 def bounds_of(key: str) -> Bounds | None:

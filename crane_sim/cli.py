@@ -482,6 +482,7 @@ def _cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
     preflight(scenario)
     description = f" — {scenario.description}" if scenario.description else ""
     print(f"OK: {scenario.name}{description}", file=out)
+    print(_crane_line(scenario), file=out)
     print(_trajectory_line(scenario), file=out)
     print(_solver_line(scenario), file=out)
     if scenario.control is not None:
@@ -492,6 +493,22 @@ def _cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
             file=out,
         )
     return EXIT_OK
+
+
+def _crane_line(scenario: Scenario) -> str:
+    """The crane's file, its coordinates and which input drives which joint."""
+    from crane_sim.model.roles import crane_roles
+
+    crane = scenario.crane
+    roles = crane_roles(crane.urdf, crane.load_link, crane.inputs)
+    inputs = ", ".join(
+        f"{i.name} -> {i.joint}" + (f" (winch, r_w = {i.winch_radius:g} m)" if i.is_winch else "")
+        for i in roles.inputs
+    )
+    return (
+        f"crane: {crane.urdf.name}, load link {crane.load_link!r}; coordinates "
+        f"{', '.join(roles.coordinates)}; inputs {inputs}"
+    )
 
 
 def _trajectory_line(scenario: Scenario) -> str:
@@ -924,12 +941,14 @@ def _report(
     )
     rows: list[tuple[str, str]] = []
     inputs = summary.get("inputs", {})
-    if "peak_abs_M_b" in inputs:
-        rows.append(("peak |M_b|", f"{inputs['peak_abs_M_b']:.4g} N·m"))
-    if "peak_abs_F" in inputs:
-        rows.append(("peak |F|", f"{inputs['peak_abs_F']:.4g} N"))
-    if "M_w_min" in inputs and "M_w_max" in inputs:
-        rows.append(("M_w range", f"{inputs['M_w_min']:.4g} .. {inputs['M_w_max']:.4g} N·m"))
+    for name, item in results.summary["crane"]["inputs"].items():
+        unit = item["unit"].replace(" ", "·")
+        low, high = inputs.get(f"{name}_min"), inputs.get(f"{name}_max")
+        peak = inputs.get(f"peak_abs_{name}")
+        if peak is not None:
+            rows.append((f"peak |{name}|", f"{peak:.4g} {unit}"))
+        if low is not None and high is not None:
+            rows.append((f"{name} range", f"{low:.4g} .. {high:.4g} {unit}"))
     tension = summary.get("tension", {})
     if "min_N" in tension and "max_N" in tension:
         rows.append(("rope tension", f"{tension['min_N']:.4g} .. {tension['max_N']:.4g} N"))

@@ -21,13 +21,7 @@ from crane_sim.inverse.feasibility import check_motion
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.inverse.reactions import constraint_reactions
 from crane_sim.inverse.servo import ServoEquations, ServoOptions, ServoSolver, check_partition
-from crane_sim.io.results import (
-    CLOSED_LOOP_COLUMNS,
-    INPUT_COLUMNS,
-    LOAD_COLUMNS,
-    STATE_COLUMNS,
-    Results,
-)
+from crane_sim.io.results import ERROR_COLUMNS, LOAD_COLUMNS, Results
 from crane_sim.io.scenario import PlantSpec, Scenario, time_grid
 from crane_sim.model.crane import CraneModel
 from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, rope_swing
@@ -55,11 +49,12 @@ SINGULAR_VALUE_RANK_TOL = 1e-9
 
 @dataclass
 class InverseSolution:
-    """Feedforward motion and control for a scenario's load path (paper coordinate order).
+    """Feedforward motion and control for a scenario's load path (crane coordinate order).
 
     Attributes:
         t: times [s] (N,); reference: γ_d and derivatives (5, 3, N).
         q, dq, ddq: coordinates, velocities, accelerations (5, N); u: inputs (3, N).
+        crane: the control model the motion is computed for.
         load: load position Φ(q) (3, N); reactions: λ̄ of (2.10) (3, N), the last row is the tension.
         singular_values: of C M⁻¹ Bᵀ per sample (N, 3).
         stats: solver statistics for summary.json.
@@ -75,6 +70,7 @@ class InverseSolution:
     reactions: np.ndarray
     singular_values: np.ndarray
     stats: dict[str, Any]
+    crane: CraneModel
 
 
 def reference_path(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +174,7 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
     if ddq is None:  # the dynamic acceleration M⁻¹(Bᵀu − h − d v) of the solver's state
         ddq = crane.to_paper(along["acceleration"])
     reactions = constraint_reactions(crane, q, dq, ddq, along["output_acceleration"])
-    check_motion(crane, t, along["output"], q, reactions[2])
+    check_motion(crane, t, q, reactions[2])
     stats["partition_condition_max"] = check_partition(t, along["W_condition"])
     solve_time = time.perf_counter() - start
     stats.update(
@@ -189,7 +185,7 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
     )
     return InverseSolution(
         t=t, reference=reference, q=q, dq=dq, ddq=ddq, u=u, load=along["output"],
-        reactions=reactions, singular_values=along["singular_values"], stats=stats,
+        reactions=reactions, singular_values=along["singular_values"], stats=stats, crane=crane,
     )  # fmt: skip
 
 
@@ -202,14 +198,14 @@ def _finite_extreme(values: np.ndarray, extreme) -> float | None:
     return float(extreme(finite)) if finite.size else None
 
 
-def _input_figures(u: np.ndarray) -> dict[str, float | None]:
-    """Input peaks and the range of M_w."""
-    return {
-        "peak_abs_M_b": _finite_extreme(np.abs(u[0]), np.max),
-        "peak_abs_F": _finite_extreme(np.abs(u[1]), np.max),
-        "M_w_min": _finite_extreme(u[2], np.min),
-        "M_w_max": _finite_extreme(u[2], np.max),
-    }
+def _input_figures(names: tuple[str, ...], u: np.ndarray) -> dict[str, float | None]:
+    """Per input: peak |u|, and its range (M_w's range shows the load the winch holds)."""
+    out: dict[str, float | None] = {}
+    for name, row in zip(names, u, strict=True):
+        out[f"peak_abs_{name}"] = _finite_extreme(np.abs(row), np.max)
+        out[f"{name}_min"] = _finite_extreme(row, np.min)
+        out[f"{name}_max"] = _finite_extreme(row, np.max)
+    return out
 
 
 def _summary(
@@ -220,12 +216,13 @@ def _summary(
     rank = (sv > SINGULAR_VALUE_RANK_TOL * sv[:, :1]).sum(axis=1)
     return {
         "scenario": scenario.to_dict(),
+        "crane": sol.crane.describe(),
         "path": _path_summary(scenario),
         "limits": limits.to_dict(),
         "solver": sol.stats,
         "wall_time_s": wall,
         "errors": {"max_constraint_violation_m": float(violation.max())},
-        "inputs": _input_figures(sol.u),
+        "inputs": _input_figures(sol.crane.input_names, sol.u),
         "tension": {"min_N": float(sol.reactions[2].min()), "max_N": float(sol.reactions[2].max())},
         "control_singularity": {
             "rank_min": int(rank.min()),
@@ -236,31 +233,48 @@ def _summary(
     }
 
 
+def _columns(
+    crane: CraneModel,
+    t: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    u: np.ndarray,
+    load_rows: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """t, the coordinates and their rates by joint name, the inputs by name, load and tension."""
+    names = crane.coordinate_names
+    columns: dict[str, np.ndarray] = {"t": t}
+    columns.update(zip(names, q, strict=True))
+    columns.update(zip((f"d{n}" for n in names), dq, strict=True))
+    columns.update(zip(crane.input_names, u, strict=True))
+    columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
+    return columns
+
+
+def _suspension(crane: CraneModel, q: np.ndarray) -> np.ndarray:
+    """The rope's suspension point (3, N) along a motion (crane order q), for figures and recordings."""
+    zeros = np.zeros_like(q)
+    return crane.kinematics.trolley(crane.to_pin(q), zeros, zeros)["suspension"]
+
+
 def _open_loop_results(
     scenario: Scenario, sol: InverseSolution, crane: CraneModel, wall: float
 ) -> Results:
     swing = _swing(crane, sol.q)
     limits = limit_report(scenario, crane, sol.t, sol.dq, sol.u, swing, sol.reactions[2])
-    columns: dict[str, np.ndarray] = {"t": sol.t}
-    columns.update(zip(STATE_COLUMNS, np.vstack([sol.q, sol.dq]), strict=True))
-    columns.update(zip(INPUT_COLUMNS, sol.u, strict=True))
     load_rows = np.vstack([sol.load, sol.reference[0], sol.reactions[2:3]])
-    columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
+    columns = _columns(crane, sol.t, sol.q, sol.dq, sol.u, load_rows)
     extra = {
         "reference": sol.reference, "ddq": sol.ddq, "reactions": sol.reactions,
-        "swing": swing,
+        "swing": swing, "suspension": _suspension(crane, sol.q),
     }  # fmt: skip
     return Results(columns=columns, summary=_summary(scenario, sol, wall, limits), extra=extra)
 
 
 def plant_crane(scenario: Scenario) -> CraneModel:
-    """The real crane of a scenario: [crane] data with [plant]'s damping."""
+    """The real crane of a scenario: the [crane] model with [plant]'s overrides on top."""
     plant = scenario.plant or PlantSpec()
-    bridge, trolley, winch = plant.damping(scenario.crane)
-    params = replace(
-        scenario.crane, bridge_damping=bridge, trolley_damping=trolley, winch_damping=winch
-    )
-    return CraneModel.from_parameters(params)
+    return CraneModel.from_parameters(scenario.crane, plant.overrides(), "plant")
 
 
 def _plant_reactions(crane: CraneModel, loop: ClosedLoopResult, wind: np.ndarray) -> np.ndarray:
@@ -277,23 +291,21 @@ def _closed_loop_results(
     count = loop.t.size
     wind = plant.wind_force(loop.t)
     reactions = _plant_reactions(crane, loop, wind)
-    columns: dict[str, np.ndarray] = {"t": loop.t}
-    states = np.vstack([crane.to_paper(loop.q), crane.to_paper(loop.v)])
-    columns.update(zip(STATE_COLUMNS, states, strict=True))
-    columns.update(zip(INPUT_COLUMNS, loop.u, strict=True))
     load_rows = np.vstack([loop.load, sol.reference[0][:, :count], reactions[2:3]])
-    columns.update(zip(LOAD_COLUMNS, load_rows, strict=True))
-    columns.update(zip(CLOSED_LOOP_COLUMNS, np.vstack([loop.u_ff, loop.error]), strict=True))
     states_q, states_dq = crane.to_paper(loop.q), crane.to_paper(loop.v)
+    columns = _columns(crane, loop.t, states_q, states_dq, loop.u, load_rows)
+    columns.update(zip((f"{n}_ff" for n in crane.input_names), loop.u_ff, strict=True))
+    columns.update(zip(ERROR_COLUMNS, loop.error, strict=True))
     swing = _swing(crane, states_q)
     limits = limit_report(scenario, crane, loop.t, states_dq, loop.u, swing, reactions[2])
     summary = _summary(scenario, sol, wall, limits)
+    summary["plant_crane"] = crane.describe()
     summary["errors"] = {
         "max_constraint_violation_m": float(np.linalg.norm(loop.error, axis=0).max()),
         "feedforward_max_constraint_violation_m": summary["errors"]["max_constraint_violation_m"],
     }
     summary["feedforward_inputs"] = summary["inputs"]
-    summary["inputs"] = _input_figures(loop.u)  # what the plant received
+    summary["inputs"] = _input_figures(crane.input_names, loop.u)  # what the plant received
     summary["tension"] = {
         "min_N": _finite_extreme(reactions[2], np.min),
         "max_N": _finite_extreme(reactions[2], np.max),
@@ -315,7 +327,7 @@ def _closed_loop_results(
         }
     extra = {
         "reference": sol.reference, "reactions": reactions, "feedforward": sol,
-        "swing": swing,
+        "swing": swing, "suspension": _suspension(crane, states_q),
     }  # fmt: skip
     return Results(columns=columns, summary=summary, extra=extra)
 

@@ -16,6 +16,10 @@
   (m = 100 kg) are point masses, the rope links are massless, as in the paper's model (2.1).
   The winch inertia J_w = 0.1 kg m^2 (r_w = 0.1 m) is not a link: crane_sim adds it as rotor
   inertia J_w / r_w^2 on the hoist joint l.  All inertias satisfy the triangle inequality.
+
+  Inputs u = [M_b, F, M_w] (eq. 2.9) are the transmissions at the end: the actuator's name is the
+  input's name; the winch's mechanicalReduction 1 / r_w = 10 turns the torque M_w into the force
+  M_w / r_w on l, and its rotorInertia is J_w (crane_sim's extension of the ROS transmission).
 -->
 <robot name="rotary_crane">
   <material name="tower_grey"><color rgba="0.55 0.57 0.60 1.0"/></material>
@@ -134,4 +138,23 @@
       <material name="load_blue"/>
     </visual>
   </link>
+
+  <transmission name="bridge_drive">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="phi"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
+    <actuator name="M_b"><mechanicalReduction>1</mechanicalReduction></actuator>
+  </transmission>
+  <transmission name="trolley_drive">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="s"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
+    <actuator name="F"><mechanicalReduction>1</mechanicalReduction></actuator>
+  </transmission>
+  <transmission name="winch">
+    <type>transmission_interface/SimpleTransmission</type>
+    <joint name="l"><hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface></joint>
+    <actuator name="M_w">
+      <mechanicalReduction>10</mechanicalReduction>  <!-- 1 / r_w: the drum radius r_w = 0.1 m -->
+      <rotorInertia>0.1</rotorInertia>                <!-- J_w [kg m^2] -->
+    </actuator>
+  </transmission>
 </robot>

@@ -126,7 +126,7 @@ def test_damping_is_a_force_against_the_velocity(damped_crane: CraneModel) -> No
 def test_damped_replay_agrees(damped_crane: CraneModel) -> None:
     """2 s of swinging under a step input with every damper active: the engines stay together."""
     t = np.arange(201) * 0.01
-    hold = -damped_crane.params.load_mass * damped_crane.params.gravity * 0.1
+    hold = -damped_crane.load_mass * damped_crane.values["gravity"].value * 0.1
     u = np.tile(np.array([[150.0], [30.0], [0.8 * hold]]), t.size)
     q0 = damped_crane.to_pin(np.array([0.3, 4.0, 3.0, 0.2, -0.1]))  # paper order, swinging
     q_mj, load_mj = mujoco_check.replay_open_loop_mujoco(damped_crane, t, u, q0)

@@ -63,7 +63,7 @@ def test_speed_limits_follow_the_joint_names_not_the_list_order(crane: CraneMode
 def test_urdf_effort_and_velocity_limits_are_the_defaults(crane: CraneModel) -> None:
     limits = {lim.key: lim for lim in resolve_limits(None, crane.system)}
     # effort of the hoist joint l (1e4 N) times r_w = 0.1 m: the winch torque's bound
-    assert limits["inputs.M_w"].bound == pytest.approx(1e4 * crane.params.winch_radius)
+    assert limits["inputs.M_w"].bound == pytest.approx(1e4 * crane.inputs[2].winch_radius)
     assert limits["inputs.M_w"].unit == "N·m" and limits["inputs.F"].unit == "N"
     assert (limits["inputs.M_b"].bound, limits["inputs.F"].bound) == (1e5, 1e4)
     assert limits["speeds.phi"].bound == 2.0 and limits["speeds.theta1"].bound == 5.0

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crane_sim.model.crane import PAPER_COORDINATES, CraneModel
+from crane_sim.errors import ScenarioError
+from crane_sim.io.results import ROTARY_COORDINATES
+from crane_sim.model.crane import CraneModel
 from crane_sim.model.parameters import CraneParameters, ParameterError
 from crane_sim.model.symbolic import symbolic_dynamics
 from crane_sim.model.system import SystemEvaluator
@@ -42,7 +44,7 @@ def random_states(count: int, seed: int = 7) -> list[tuple[np.ndarray, np.ndarra
 
 def test_joint_order_is_mapped_by_name(crane: CraneModel) -> None:
     names = crane.system.coordinate_names
-    assert tuple(names[i] for i in crane.pin_index) == PAPER_COORDINATES
+    assert tuple(names[i] for i in crane.pin_index) == ROTARY_COORDINATES == crane.coordinate_names
     q = np.arange(5.0)
     np.testing.assert_array_equal(crane.to_paper(crane.to_pin(q)), q)
 
@@ -115,7 +117,7 @@ def test_bad_parameters_name_the_field(field: str, value: float) -> None:
 
 
 def test_missing_urdf_is_reported(tmp_path) -> None:
-    with pytest.raises(ParameterError, match=r"crane\.urdf"):
+    with pytest.raises(ScenarioError, match=r"crane\.urdf: file not found"):
         CraneParameters(urdf=tmp_path / "nope.urdf")
 
 

@@ -23,6 +23,7 @@ from crane_sim.io.scenario import (
     load_scenario,
     parse_scenario,
 )
+from crane_sim.model.crane import CraneModel
 from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
 
 REPO = Path(__file__).resolve().parent.parent
@@ -67,7 +68,7 @@ def test_every_shipped_scenario_loads(path: Path) -> None:
     assert scenario.description and "\n" not in scenario.description
     assert "section" in scenario.description.lower()
     assert scenario.source == path.resolve()
-    assert scenario.crane.urdf.samefile(DEFAULT_URDF)
+    assert scenario.crane.urdf.parent.samefile(DEFAULT_URDF.parent)  # a shipped crane
     json.dumps(scenario.to_dict())
 
 
@@ -88,7 +89,7 @@ def test_shipped_scenarios_hold_the_paper_data() -> None:
     assert perturbed.closed_loop
     assert perturbed.plant is not None
     assert perturbed.plant.initial_offset == (0.0, 0.0, 0.5)
-    assert perturbed.plant.damping(perturbed.crane) == (0.0, 75.0, 0.15)
+    assert perturbed.plant.overrides() == {"trolley_damping": 75.0, "winch_damping": 0.15}
     assert perturbed.plant.wind is None
 
     wind = load_scenario(REPO / "scenarios" / "wind_gust.toml")
@@ -112,10 +113,21 @@ def test_empty_file_is_the_paper_maneuver_1(tmp_path: Path) -> None:
 
 
 def test_defaults_equal_the_paper_data() -> None:
+    """The crane's data come from the URDF (models/crane.urdf holds the paper's), g by default."""
     c = CraneParameters()
-    assert (c.load_mass, c.trolley_mass, c.bridge_inertia) == (100.0, 10.0, 480.0)
-    assert (c.winch_inertia, c.winch_radius, c.gravity) == (0.1, 0.1, 9.81)
-    assert (c.bridge_damping, c.trolley_damping, c.winch_damping) == (0.0, 0.0, 0.0)
+    assert c.overrides() == {} and c.inputs is None and c.load_link == "load"
+    values = CraneModel.from_parameters(c).values
+    got = {k: (v.value, v.source) for k, v in values.items()}
+    assert [got[k][0] for k in ("load_mass", "trolley_mass", "bridge_inertia")] == [100, 10, 480]
+    assert [got[k][0] for k in ("M_w.winch_inertia", "M_w.winch_radius", "gravity")] == [
+        0.1,
+        0.1,
+        9.81,
+    ]
+    assert {got[k][1] for k in ("load_mass", "trolley_mass", "bridge_inertia")} == {"URDF"}
+    assert got["M_w.winch_radius"][1] == "URDF transmission 'M_w'"
+    assert got["gravity"][1].startswith("default")
+    assert [got[f"damping.{j}"][0] for j in ("phi", "s", "l", "theta1", "theta2")] == [0.0] * 5
     t = TrajectorySpec()
     assert t.kind == "cylindrical"
     assert t.start == (5.0, 0.0, -5.0)
@@ -311,10 +323,18 @@ def test_to_dict_is_json_and_parses_back() -> None:
     assert d["control"]["alpha"] == pytest.approx(math.sqrt(240.0))
 
 
-def test_plant_damping_falls_back_to_crane() -> None:
+def test_the_plant_is_the_model_with_its_own_overrides() -> None:
     crane = CraneParameters(bridge_damping=1.0, trolley_damping=2.0, winch_damping=3.0)
-    assert PlantSpec().damping(crane) == (1.0, 2.0, 3.0)
-    assert PlantSpec(winch_damping=0.0, bridge_damping=7).damping(crane) == (7.0, 2.0, 0.0)
+    plant = PlantSpec(winch_damping=0.0, bridge_damping=7, load_mass=120.0)
+    assert plant.overrides() == {"winch_damping": 0.0, "bridge_damping": 7.0, "load_mass": 120.0}
+    real = CraneModel.from_parameters(crane, plant.overrides(), "plant")
+    np.testing.assert_allclose(real.damping_vector, [7.0, 2.0, 0.0, 0.0, 0.0])
+    assert real.load_mass == 120.0
+    assert real.values["load_mass"].source == "scenario (plant.load_mass)"
+    assert real.values["damping.s"].source == "scenario (crane.trolley_damping)"
+    model = CraneModel.from_parameters(crane)
+    np.testing.assert_allclose(model.damping_vector, [1.0, 2.0, 3.0 / 0.01, 0.0, 0.0])
+    assert model.load_mass == 100.0
 
 
 # --------------------------------------------------------------------------------------------------

@@ -7,7 +7,8 @@ single source of truth for masses, centres of mass, rotational inertias, armatur
 :class:`~crane_sim.model.system.ServoSystem` for the damping and the actuation map:
 
 - body inertial data from ``model.inertias`` (the URDF's own values are overridden by the
-  crane parameters in Pinocchio, so they are copied from there, not from the file);
+  crane parameters in Pinocchio, so they are copied from there, not from the file); links fixed to
+  a moving one (merged into it by Pinocchio) get :data:`TINY_MASS`;
 - massless bodies (the rope's swing links) and zero rotational inertias (the point-mass trolley
   and load) get :data:`TINY_MASS` / :data:`TINY_INERTIA`, since MuJoCo refuses moving bodies with
   mass or inertia below ``mjMINVAL``; their effect on M(q) is ~1e-11 relative;
@@ -33,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from crane_sim.control.plant import Plant, PlantOptions
-from crane_sim.model.crane import LOAD_FRAME, CraneModel
+from crane_sim.model.crane import CraneModel
 from crane_sim.model.system import mass_matrix
 
 if TYPE_CHECKING:
@@ -103,7 +104,7 @@ def mujoco_spec(crane: CraneModel, timestep: float = DEFAULT_TIMESTEP) -> mujoco
     """The crane's URDF as a :class:`mujoco.MjSpec` with the CraneModel's parameters applied."""
     import mujoco
 
-    spec = mujoco.MjSpec.from_file(str(crane.params.urdf))
+    spec = mujoco.MjSpec.from_file(str(crane.urdf))
     model = crane.system.model
     spec.compiler.discardvisual = True  # the URDF's visuals are not needed (and have no collisions)
     spec.compiler.balanceinertia = False  # never let MuJoCo average moments silently
@@ -114,7 +115,7 @@ def mujoco_spec(crane: CraneModel, timestep: float = DEFAULT_TIMESTEP) -> mujoco
     mj_joints = {joint.name: joint for joint in spec.joints}
     if set(mj_joints) != names:
         raise ValueError(
-            f"MuJoCo reads the joints {sorted(mj_joints)} from {crane.params.urdf}, Pinocchio "
+            f"MuJoCo reads the joints {sorted(mj_joints)} from {crane.urdf}, Pinocchio "
             f"{sorted(names)}"
         )
     for joint_id in range(1, model.njoints):
@@ -143,6 +144,17 @@ def mujoco_spec(crane: CraneModel, timestep: float = DEFAULT_TIMESTEP) -> mujoco
             rotational[0, 0], rotational[1, 1], rotational[2, 2],
             rotational[0, 1], rotational[0, 2], rotational[1, 2],
         ]  # fmt: skip
+
+    # Links fixed to another (a cab on the girder, a payload on the hook) own no joint: Pinocchio
+    # merged their inertia into the moving body above, so here they carry nothing.
+    moving = {mj_joints[name].parent.name for name in names}
+    for body in spec.bodies:
+        if body.name not in moving and body.name != "world":
+            body.explicitinertial = True
+            body.mass = TINY_MASS
+            body.ipos = [0.0, 0.0, 0.0]
+            body.iquat = [1.0, 0.0, 0.0, 0.0]
+            body.fullinertia = [TINY_INERTIA, TINY_INERTIA, TINY_INERTIA, 0.0, 0.0, 0.0]
 
     spec.option.gravity = np.array(model.gravity.linear, dtype=float)
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -182,9 +194,10 @@ def coordinate_map(crane: CraneModel, mj_model: mujoco.MjModel) -> CoordinateMap
             raise ValueError(f"joint {name!r} is not in the MuJoCo model")
         qpos.append(int(mj_model.jnt_qposadr[joint_id]))
         dof.append(int(mj_model.jnt_dofadr[joint_id]))
-    load = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_BODY, LOAD_FRAME)
+    load_link = crane.roles.load_link
+    load = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_BODY, load_link)
     if load < 0:
-        raise ValueError(f"body {LOAD_FRAME!r} is not in the MuJoCo model")
+        raise ValueError(f"body {load_link!r} is not in the MuJoCo model")
     return CoordinateMap(np.array(qpos), np.array(dof), int(load))
 
 
@@ -274,7 +287,7 @@ def random_states(
     model = crane.system.model
     lower = np.maximum(model.lowerPositionLimit, -np.pi)
     upper = np.minimum(model.upperPositionLimit, np.pi)
-    swing = [model.joints[model.getJointId(n)].idx_v for n in ("theta1", "theta2")]
+    swing = [model.joints[model.getJointId(n)].idx_v for n in crane.roles.swings]
     lower[swing], upper[swing] = -1.0, 1.0
     q = rng.uniform(lower, upper, size=(count, model.nv))
     v = rng.normal(0.0, 0.5, size=(count, model.nv))

@@ -1,41 +1,41 @@
-"""Closed-form (differential flatness) inverse dynamics of the point-mass crane: the exact oracle.
+"""Closed-form (differential flatness) inverse dynamics of a point-mass crane: the exact oracle.
 
 A point-mass load on a massless rope obeys m γ̈ = −T e + m g_vec + F_ext, where e is the unit
-rope vector from the trolley down to the load. Hence, from the load path alone,
+rope vector from the suspension point down to the load. Hence, from the load path alone,
 
-    a = γ̈ + g ẑ − F_ext / m,   T = m ‖a‖,   e = −a / ‖a‖           (rope tension and direction)
-    l = γ_z / e_z,   trolley p = γ − l e   (p_z = 0: the girder plane)
-    φ = atan2(p_y, p_x),  s = ‖p_xy‖,  R_z(−φ) e = [sin θ2, −sin θ1 cos θ2, −cos θ1 cos θ2]  (2.7)
+    a = γ̈ − g_vec − F_ext / m,   T = m ‖a‖,   e = −a / ‖a‖           (rope tension and direction)
 
-q̇ and q̈ are exact time derivatives of these expressions (casadi forward AD, using γ⃛ and γ⁗);
-u follows from the inverse dynamics (the compiled twin of Pinocchio's RNEA, all samples in one
-call), whose two unactuated rows must vanish.
+and ė, ë follow from γ⃛, γ⁗ (and the force's rates) by differentiating e = −a/‖a‖. The crane's
+pose is the q with load position Φ(q) = γ and rope direction e(q) = e; q̇ and q̈ follow from the
+kinematics by the implicit function theorem (:class:`crane_sim.model.kinematics.RopeKinematics`),
+for any crane of revolute and prismatic joints, rotary or gantry. u follows from the inverse
+dynamics (the compiled twin of Pinocchio's RNEA, all samples in one call), whose two unactuated
+(swing) rows must vanish. For the rotary crane this is eq. (2.7) inverted:
+l = γ_z / e_z, trolley p = γ − l e, φ, s its polar coordinates, θ1, θ2 from e in the girder frame.
 """
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
-from functools import cached_property
 
-import casadi as ca
 import numpy as np
 
-from crane_sim.inverse.feasibility import check_motion
+from crane_sim.inverse.feasibility import check_motion, check_tension
 from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.crane import CraneModel
 
 
 @dataclass(frozen=True)
 class FlatSolution:
-    """Exact crane motion and control for a prescribed load path (paper coordinate order).
+    """Exact crane motion and control for a prescribed load path (crane coordinate order).
 
     Attributes:
         t: sample times [s], shape (N,).
-        q, dq, ddq: [φ, s, l, θ1, θ2] and their first two time derivatives, shape (5, N).
-        u: [M_b, F, M_w], shape (3, N).
+        q, dq, ddq: the coordinates (the rotary crane: [φ, s, l, θ1, θ2]) and their first two
+            time derivatives, shape (5, N).
+        u: the inputs (the rotary crane: [M_b, F, M_w]), shape (3, N).
         tension: rope tension T [N], shape (N,).
-        unactuated_residual: the RNEA rows of θ1, θ2 (zero for an exact solution), shape (2, N).
+        unactuated_residual: the RNEA rows of the swing joints (zero for an exact solution), (2, N).
     """
 
     t: np.ndarray
@@ -47,41 +47,34 @@ class FlatSolution:
     unactuated_residual: np.ndarray
 
 
-@functools.cache
-def _flat_map(gravity: float, load_mass: float) -> ca.Function:
-    """casadi Function (γ, γ̇, γ̈, γ⃛, γ⁗, F, Ḟ, F̈) -> (q, q̇, q̈, signed tension) in paper order."""
-    g = [ca.SX.sym(f"gamma{k}", 3) for k in range(5)]
-    f = [ca.SX.sym(f"force{k}", 3) for k in range(3)]
-    acc = g[2] + ca.vertcat(0, 0, gravity) - f[0] / load_mass
-    norm = ca.norm_2(acc)
-    rope = -acc / norm
-    length = g[0][2] / rope[2]
-    trolley = g[0] - length * rope
-    phi = ca.atan2(trolley[1], trolley[0])
-    s = ca.sqrt(trolley[0] ** 2 + trolley[1] ** 2)
-    rope_x = ca.cos(phi) * rope[0] + ca.sin(phi) * rope[1]
-    rope_y = -ca.sin(phi) * rope[0] + ca.cos(phi) * rope[1]
-    theta2 = ca.asin(rope_x)
-    theta1 = ca.atan2(-rope_y, -rope[2])
-    q = ca.vertcat(phi, s, length, theta1, theta2)
-    state = ca.vertcat(g[0], g[1], g[2], g[3], f[0], f[1])
-    rate = ca.vertcat(g[1], g[2], g[3], g[4], f[1], f[2])
-    dq = ca.jtimes(q, state, rate)
-    ddq = ca.jtimes(dq, state, rate)
-    # signed tension: negative when the rope would have to push (a_z <= 0, slack rope)
-    tension = load_mass * norm * ca.sign(acc[2])
-    return ca.Function("flat_map", [*g, *f], [q, dq, ddq, tension])
+def rope_from_load(
+    gravity: np.ndarray, load_mass: float, reference: np.ndarray, force: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """e, ė, ë (3, N) and the signed tension (N,) from γ_d's derivatives (5, 3, N) and F (3, 3, N).
+
+    The tension is negative where the rope would have to push (the load accelerating down faster
+    than gravity, a slack rope).
+    """
+    g = np.asarray(gravity, dtype=float)[:, None]
+    acc = reference[2] - g - force[0] / load_mass
+    jerk = reference[3] - force[1] / load_mass
+    snap = reference[4] - force[2] / load_mass
+    norm = np.linalg.norm(acc, axis=0)
+    unit = acc / norm
+    rate = np.einsum("in,in->n", unit, jerk)  # d‖a‖/dt
+    unit_rate = (jerk - unit * rate) / norm
+    rate2 = np.einsum("in,in->n", unit_rate, jerk) + np.einsum("in,in->n", unit, snap)
+    unit_acc = (snap - 2.0 * unit_rate * rate - unit * rate2) / norm
+    up = -g[:, 0] / np.linalg.norm(g)
+    tension = load_mass * norm * np.sign(up @ acc)
+    return -unit, -unit_rate, -unit_acc, tension
 
 
-@dataclass(frozen=True, eq=False)
 class FlatnessSolver:
-    """Closed-form solver for one crane model; reuse it for many paths (the casadi map is cached)."""
+    """Closed-form solver for one crane model; reuse it for many paths."""
 
-    crane: CraneModel
-
-    @cached_property
-    def _map(self) -> ca.Function:
-        return _flat_map(self.crane.params.gravity, self.crane.params.load_mass)
+    def __init__(self, crane: CraneModel) -> None:
+        self.crane = crane
 
     def motion(
         self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None
@@ -91,12 +84,23 @@ class FlatnessSolver:
         ``force`` is the external force on the load and its first two derivatives, (3, 3, N).
         Raises InfeasibleMotionError naming the first time of a slack rope or an unreachable pose.
         """
-        n = reference.shape[-1]
-        force = np.zeros((3, 3, n)) if force is None else force
-        q, dq, ddq, tension = (np.array(x) for x in self._map.map(n)(*reference, *force))
-        q[0] = np.unwrap(q[0])
-        check_motion(self.crane, t, reference[0], q, tension.ravel())
-        return q, dq, ddq, tension.ravel()
+        crane = self.crane
+        t = np.asarray(t, dtype=float)
+        force = np.zeros((3, 3, t.size)) if force is None else force
+        rope, rope_rate, rope_acc, tension = rope_from_load(
+            crane.gravity_vector, crane.load_mass, reference, force
+        )
+        check_tension(t, tension)  # e points up where the rope is slack: no pose to look for
+        target = np.vstack([reference[0], rope])
+        kinematics = crane.kinematics
+        start = kinematics.find(target[:, 0], f"t = {t[0]:.4g} s", float(t[0]))
+        poses = kinematics.track(
+            t, target, np.vstack([reference[1], rope_rate]), np.vstack([reference[2], rope_acc]),
+            start,
+        )  # fmt: skip
+        q, dq, ddq = (crane.to_paper(x) for x in (poses.q, poses.dq, poses.ddq))
+        check_motion(crane, t, q, tension)
+        return q, dq, ddq, tension
 
     def solve(
         self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None
@@ -110,7 +114,8 @@ class FlatnessSolver:
         tau = ServoEquations(numeric).inverse_dynamics(q_pin, dq_pin, ddq_pin, load_force)
         actuation = numeric.actuation
         u, *_ = np.linalg.lstsq(actuation.T, tau, rcond=None)
-        residual = crane.to_paper(tau - actuation.T @ u)[3:]
+        swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]
+        residual = crane.to_paper(tau - actuation.T @ u)[swings]
         return FlatSolution(
             t=t, q=q, dq=dq, ddq=ddq, u=u, tension=tension, unactuated_residual=residual
         )

@@ -1,13 +1,16 @@
-"""Constraint reactions λ̄ of eq. (2.10) for the crane: trolley side and vertical force, rope tension.
+"""Constraint reactions λ̄ of eq. (2.10): the trolley's side and vertical reaction, the rope tension.
 
-λ̄ are the multipliers of the constraints (2.3): Φ̄1 = −x_t sin φ + y_t cos φ (trolley on the girder
-line), Φ̄2 = −z_t (trolley in the girder plane), Φ̄3 = rope length. The reaction force −C̄ᵀλ̄ acts on
-the trolley as −λ̄1 n + λ̄2 ẑ + λ̄3 e and on the load as −λ̄3 e (n = [−sin φ, cos φ, 0], e the unit
-rope vector from trolley to load). Given the motion, Newton's law for the two point masses yields
-the same λ̄ as (2.10) without forming the 8×8 matrices:
+For the rotary crane λ̄ are the multipliers of the constraints (2.3): Φ̄1 = −x_t sin φ + y_t cos φ
+(trolley on the girder line), Φ̄2 = −z_t (trolley in the girder plane), Φ̄3 = rope length. Given the
+motion, Newton's law for the two point masses yields the same λ̄ as (2.10) without forming the
+8×8 matrices, and in a form that holds for any crane (a gantry's trolley on its bridge alike):
 
-    load:     λ̄3 = T = e · (m g_vec + F_ext − m γ̈)
-    trolley:  λ̄1 = −n · (m_t p̈_t − T e),   λ̄2 = ẑ · (m_t p̈_t − m_t g_vec − T e)
+    load:     λ̄3 = T = e · (m g_vec + F_ext − m γ̈)             (e: unit rope vector, trolley to load)
+    trolley:  R = m_t p̈_t − m_t g_vec − T e                       (the structure's force on it)
+              λ̄1 = −n · R,   λ̄2 = ẑ_up · R,   n = ẑ_up × a / ‖ẑ_up × a‖
+
+with p̈_t the acceleration of the trolley body's centre of mass and a the trolley's travel axis
+(the last carrier joint's axis; the rotary crane's girder direction, so n = [−sin φ, cos φ, 0]).
 """
 
 from __future__ import annotations
@@ -15,35 +18,6 @@ from __future__ import annotations
 import numpy as np
 
 from crane_sim.model.crane import CraneModel
-
-
-def trolley_acceleration(q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
-    """p̈_t of the trolley at (s cos φ, s sin φ, 0), shape (3, N); q, dq, ddq in paper order."""
-    phi, s = q[0], q[1]
-    dphi, ds = dq[0], dq[1]
-    ddphi, dds = ddq[0], ddq[1]
-    radial = dds - s * dphi**2
-    tangential = s * ddphi + 2 * ds * dphi
-    return np.array(
-        [
-            radial * np.cos(phi) - tangential * np.sin(phi),
-            radial * np.sin(phi) + tangential * np.cos(phi),
-            np.zeros_like(phi),
-        ]
-    )
-
-
-def rope_direction(q: np.ndarray) -> np.ndarray:
-    """Unit rope vector e from trolley to load in world axes (eq. 2.7 divided by l), shape (3, N)."""
-    phi, t1, t2 = q[0], q[3], q[4]
-    along, across = np.sin(t2), -np.sin(t1) * np.cos(t2)
-    return np.array(
-        [
-            along * np.cos(phi) - across * np.sin(phi),
-            along * np.sin(phi) + across * np.cos(phi),
-            -np.cos(t1) * np.cos(t2),
-        ]
-    )
 
 
 def constraint_reactions(
@@ -56,17 +30,21 @@ def constraint_reactions(
 ) -> np.ndarray:
     """λ̄ = [λ̄1, λ̄2, λ̄3] (side force, vertical force, rope tension T) [N], shape (3, N).
 
-    ``load_acceleration`` is γ̈ (3, N); ``load_force`` the external force on the load (3, N).
+    ``q``, ``dq``, ``ddq`` in crane order (5, N); ``load_acceleration`` is γ̈ (3, N);
+    ``load_force`` the external force on the load (3, N).
     """
-    params = crane.params
-    gravity = np.array([0.0, 0.0, -params.gravity])[:, None]
+    gravity = crane.gravity_vector[:, None]
     force = np.zeros_like(load_acceleration) if load_force is None else load_force
-    rope = rope_direction(q)
-    tension = np.einsum(
-        "in,in->n", rope, params.load_mass * gravity + force - params.load_mass * load_acceleration
-    )
-    trolley = params.trolley_mass * trolley_acceleration(q, dq, ddq)
-    normal = np.array([-np.sin(q[0]), np.cos(q[0]), np.zeros_like(q[0])])
-    side = -np.einsum("in,in->n", normal, trolley - tension * rope)
-    vertical = trolley[2] - params.trolley_mass * gravity[2] - tension * rope[2]
+    q_pin, v_pin, a_pin = crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
+    kinematics = crane.kinematics
+    rope = kinematics.rope_direction(q_pin)
+    mass = crane.load_mass
+    tension = np.einsum("in,in->n", rope, mass * gravity + force - mass * load_acceleration)
+    trolley = kinematics.trolley(q_pin, v_pin, a_pin)
+    reaction = crane.trolley_mass * (trolley["com_acceleration"] - gravity) - tension * rope
+    up = -gravity / np.linalg.norm(gravity)
+    normal = np.cross(up, trolley["travel"], axis=0)
+    normal /= np.linalg.norm(normal, axis=0)
+    side = -np.einsum("in,in->n", normal, reaction)
+    vertical = np.einsum("in,in->n", np.broadcast_to(up, reaction.shape), reaction)
     return np.array([side, vertical, tension])

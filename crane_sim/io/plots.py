@@ -4,12 +4,14 @@
 
 * ``fig3_profile.png``: the rest-to-rest reference function s(t) of eq. (6.2) and its four time
   derivatives, one panel each, with the phase joints t = τ0 and t = τ − τ0 marked;
-* ``fig4_paths.png``: the reference load path, top view (x-y, tower axis at the origin, start and
-  target marked, trolley path on the girder plane) and a 3D view;
-* ``fig5_motion.png``: φ, s, l, θ1, θ2 and M_b, F, M_w over time (4 × 2 panels, angles in degrees);
-* closed-loop runs only: ``fig6_closed_loop.png`` (all ``CLOSED_LOOP_COLUMNS`` present: actual load
-  position against the reference, applied inputs against their feedforward part) and
-  ``errors.png`` (columns ex, ey, ez present: load errors e = actual − reference in mm);
+* ``fig4_paths.png``: the reference load path, top view (x-y, start and target marked, the path of
+  the rope's suspension point, a revolute first carrier's axis: the rotary crane's tower) and a 3D
+  view;
+* ``fig5_motion.png``: the crane's coordinates and inputs over time, by their names (the rotary
+  crane: φ, s, l, θ1, θ2 and M_b, F, M_w; 4 × 2 panels, angles in degrees);
+* closed-loop runs only: ``fig6_closed_loop.png`` (the feedforward columns <input>_ff and the errors
+  present: actual load position against the reference, applied inputs against their feedforward
+  part) and ``errors.png`` (columns ex, ey, ez present: load errors e = actual − reference in mm).
 * runs whose plant has wind: ``fig8_wind.png``, the force on the load over time (Fig. 8).
 
 ``write_gain_study(cases, folder, name)`` overlays the load errors of several closed-loop runs
@@ -31,7 +33,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from crane_sim.io.forked import ForkedWriter
-from crane_sim.io.results import CLOSED_LOOP_COLUMNS, Results
+from crane_sim.io.results import ERROR_COLUMNS, Results, closed_loop_columns
 from crane_sim.io.wind_series import wind_force
 from crane_sim.plan.paths import RestToRestProfile
 
@@ -49,7 +51,6 @@ GAP_IN = {"row": 0.6, "col": 1.2}
 TITLE_LINE_IN = 0.27
 """Height of one line of a figure title [inch]."""
 PNG_COMPRESSION = 1
-ERROR_COLUMNS = ("ex", "ey", "ez")
 MM_PER_M = 1000.0
 
 _TIME_LABEL = "t [s]"
@@ -57,16 +58,16 @@ _REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0}
 _PHASE_STYLE = {"color": "0.6", "linestyle": ":", "linewidth": 0.9}
 _LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 
-# column -> (axis label with unit, factor from SI): angles in degrees, everything else SI
+# column -> (axis label with unit, factor from SI) for the load columns; the crane's coordinates
+# and inputs are labelled from the model (summary.json "crane"), with the paper's symbols where known
+_SYMBOLS = {
+    "phi": r"\varphi",
+    "theta1": r"\theta_1",
+    "theta2": r"\theta_2",
+    "M_b": "M_b",
+    "M_w": "M_w",
+}
 _QUANTITIES: dict[str, tuple[str, float]] = {
-    "phi": (r"$\varphi$ [deg]", np.degrees(1.0)),
-    "s": (r"$s$ [m]", 1.0),
-    "l": (r"$l$ [m]", 1.0),
-    "theta1": (r"$\theta_1$ [deg]", np.degrees(1.0)),
-    "theta2": (r"$\theta_2$ [deg]", np.degrees(1.0)),
-    "M_b": (r"$M_b$ [N·m]", 1.0),
-    "F": (r"$F$ [N]", 1.0),
-    "M_w": (r"$M_w$ [N·m]", 1.0),
     "x": (r"$x$ [m]", 1.0),
     "y": (r"$y$ [m]", 1.0),
     "z": (r"$z$ [m]", 1.0),
@@ -74,7 +75,6 @@ _QUANTITIES: dict[str, tuple[str, float]] = {
     "ey": (r"$e_y = y - y_d$ [mm]", MM_PER_M),
     "ez": (r"$e_z = z - z_d$ [mm]", MM_PER_M),
 }
-_MOTION = ("phi", "s", "l", "theta1", "theta2", "M_b", "F", "M_w")
 _PROFILE_LABELS = (
     r"$s$ [–]",
     r"$\dot{s}$ [1/s]",
@@ -213,9 +213,23 @@ def _phase_marks(results: Results) -> tuple[float, ...]:
     return (traj["accel_time"], traj["duration"] - traj["accel_time"])
 
 
+def _quantity(results: Results, name: str) -> tuple[str, float]:
+    """(axis label with unit, factor from SI) of a column: angles in degrees, everything else SI."""
+    if name in _QUANTITIES:
+        return _QUANTITIES[name]
+    crane = results.summary["crane"]
+    symbol = f"${_SYMBOLS[name]}$" if name in _SYMBOLS else name  # the paper's, else the name
+    if name in crane["coordinates"]:
+        if crane["coordinates"][name]["unit"] == "rad":
+            return f"{symbol} [deg]", float(np.degrees(1.0))
+        return f"{symbol} [m]", 1.0
+    unit = crane["inputs"][name]["unit"].replace(" ", "·")
+    return f"{symbol} [{unit}]", 1.0
+
+
 def _column_panel(results: Results, name: str, *others: tuple[str, str]) -> Panel:
     """Panel of column ``name`` (scaled to its display unit) plus dashed ``(column, label)`` overlays."""
-    label, factor = _QUANTITIES[name]
+    label, factor = _quantity(results, name)
     own = Curve(results[name] * factor, label="actual" if others else None)
     overlays = (Curve(results[col] * factor, lab, _REFERENCE_STYLE) for col, lab in others)
     return Panel(label, (own, *overlays))
@@ -252,12 +266,21 @@ def _mark_ends(ax: Any, start: np.ndarray, target: np.ndarray) -> None:
     ax.plot(*target, "s", color="tab:red", markersize=7, label="target $\\gamma_f$")
 
 
+def _slewing_axis(results: Results) -> tuple[str, np.ndarray] | None:
+    """(joint name, its world origin at q = 0) of a revolute first carrier about the vertical."""
+    crane = results.summary["crane"]
+    name, first = next(iter(crane["coordinates"].items()))
+    axis = np.asarray(first.get("axis", (0.0, 0.0, 0.0)))
+    if first["type"] != "revolute" or abs(abs(axis[2]) - 1.0) > 1e-9:
+        return None
+    return name, np.asarray(first["origin"])
+
+
 def fig4_paths(results: Results, folder: Path) -> Path:
     """Fig. 4: reference load path, top view (x-y) and 3D view."""
     ref = np.vstack([results["x_ref"], results["y_ref"], results["z_ref"]])
-    trolley = np.vstack(
-        [results["s"] * np.cos(results["phi"]), results["s"] * np.sin(results["phi"])]
-    )
+    suspension = results.extra.get("suspension")
+    slewing = _slewing_axis(results)
     closed = _has(results, ERROR_COLUMNS)
     fig = Figure(figsize=(12.5, 5.8))
     # the 3D view's z label sits outside its axes box, to the right
@@ -267,8 +290,12 @@ def fig4_paths(results: Results, folder: Path) -> Path:
     top.plot(*ref[:2], color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:
         top.plot(results["x"], results["y"], color="tab:orange", label="actual load path")
-    top.plot(*trolley, color="0.55", linewidth=1.0, linestyle="--", label="trolley path (z = 0)")
-    top.plot(0.0, 0.0, "k+", markersize=14, markeredgewidth=2.0, label="tower axis")
+    if suspension is not None:
+        top.plot(*suspension[:2], color="0.55", linewidth=1.0, linestyle="--",
+                 label="suspension point (trolley)")  # fmt: skip
+    if slewing is not None:
+        name, origin = slewing
+        top.plot(*origin[:2], "k+", markersize=14, markeredgewidth=2.0, label=f"axis of {name}")
     waypoints = np.asarray((results.summary.get("path") or {}).get("waypoints") or np.zeros((0, 3)))
     marks = waypoints[1:-1] if waypoints.shape[0] > 2 else np.zeros((0, 3))
     waypoint_style = {"color": "tab:purple", "markersize": 6, "linestyle": "none"}
@@ -282,10 +309,15 @@ def fig4_paths(results: Results, folder: Path) -> Path:
     view.plot(*ref, color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:
         view.plot(results["x"], results["y"], results["z"], color="tab:orange", label="actual")
-    view.plot(*trolley, np.zeros_like(trolley[0]), color="0.55", linestyle="--", label="trolley")
-    view.plot([0.0, 0.0], [0.0, 0.0], [0.0, ref[2].min() - 1.0], "k-", linewidth=2.0, label="tower")
-    for k in (0, -1):  # ropes at the start and the target
-        view.plot(*np.column_stack([[*trolley[:, k], 0.0], ref[:, k]]), color="0.3", linewidth=0.8)
+    if suspension is not None:
+        view.plot(*suspension, color="0.55", linestyle="--", label="suspension point")
+        for k in (0, -1):  # ropes at the start and the target
+            view.plot(*np.column_stack([suspension[:, k], ref[:, k]]), color="0.3", linewidth=0.8)
+    if slewing is not None:
+        name, origin = slewing
+        bottom = min(ref[2].min() - 1.0, origin[2] - 1.0)
+        view.plot([origin[0]] * 2, [origin[1]] * 2, [origin[2], bottom], "k-", linewidth=2.0,
+                  label=f"axis of {name}")  # fmt: skip
     if marks.size:
         view.plot(*marks.T, "D", label="waypoints", **waypoint_style)
     _mark_ends(view, ref[:, 0], ref[:, -1])
@@ -309,16 +341,17 @@ def _with_bounds(panel: Panel, bound: float | None, factor: float, symmetric: bo
 
 
 def fig5_motion(results: Results, folder: Path) -> Path:
-    """Fig. 5: crane motion (φ, s, l, θ1, θ2) and control (M_b, F, M_w) over time, with limits."""
+    """Fig. 5: crane motion (rotary crane: φ, s, l, θ1, θ2) and control (M_b, F, M_w) over time,
+    with the inputs' limits."""
     checks = _limit_checks(results)
     panels = [
         _with_bounds(
             _column_panel(results, name),
             (checks.get(f"inputs.{name}") or {}).get("limit"),
-            _QUANTITIES[name][1],
+            _quantity(results, name)[1],
             symmetric=True,
         )
-        for name in _MOTION
+        for name in (*results.coordinate_names, *results.input_names)
     ]
     title = f"Fig. 5: crane motion and control ({_run_name(results)})"
     return _time_figure(
@@ -328,7 +361,7 @@ def fig5_motion(results: Results, folder: Path) -> Path:
 
 def fig6_closed_loop(results: Results, folder: Path) -> Path:
     """Fig. 6: closed loop, actual load position vs reference and inputs vs their feedforward."""
-    rows = zip(("x", "y", "z"), ("M_b", "F", "M_w"), strict=True)
+    rows = zip(("x", "y", "z"), results.input_names, strict=True)
     panels = [
         panel
         for pos, inp in rows
@@ -408,12 +441,8 @@ def limits_figure(
 
 def _limit_series(results: Results) -> dict[str, np.ndarray]:
     """The run's values of every limited quantity, by limit key."""
-    series = {
-        f"inputs.{name}": results[name] for name in ("M_b", "F", "M_w") if name in results.columns
-    }
-    series.update(
-        {f"speeds.{c}": results[f"d{c}"] for c in _MOTION[:5] if f"d{c}" in results.columns}
-    )
+    series = {f"inputs.{name}": results[name] for name in results.input_names}
+    series.update({f"speeds.{c}": results[f"d{c}"] for c in results.coordinate_names})
     if "swing" in results.extra:
         series["max_swing"] = results.extra["swing"]
     series["min_tension"] = results["tension"]
@@ -442,7 +471,7 @@ def write_figures(
     writers += [fig4_paths, fig5_motion]
     if _limit_checks(results):
         writers.append(fig_limits)
-    if _has(results, CLOSED_LOOP_COLUMNS):
+    if _has(results, closed_loop_columns(results.input_names)):
         writers.append(fig6_closed_loop)
     if _has(results, ERROR_COLUMNS):
         writers.append(error_figure)
@@ -518,7 +547,7 @@ def write_gain_study(
     out.mkdir(parents=True, exist_ok=True)
     panels = []
     for comp in components:
-        label, factor = _QUANTITIES[comp]
+        label, factor = _QUANTITIES[comp]  # e_x, e_y, e_z
         curves = tuple(Curve(res[comp] * factor, case, t=res.t) for case, res in cases)
         panels.append(Panel(label, curves))
     title = f"Load position error for different gain values ({name.removesuffix('.png')})"

@@ -9,26 +9,28 @@ time, stored in ns), and is logged columnar with ``send_columns`` (one call per 
 paths (``ENTITY_PATHS``; ``{joint}`` / ``{name}`` are filled in per coordinate):
 
 =================================  ==========================================================
-``crane/rotary_crane/...``         URDF visual geometry (rerun's own URDF support, ``UrdfTree``),
+``crane/<robot>/...``              URDF visual geometry (rerun's own URDF support, ``UrdfTree``),
                                    static; ``visual_geometries/<link>/visual_<k>`` per shape
-``crane/world``                    static identity transform viewer root ``tf#/`` -> URDF root
-                                   frame ``tower`` (the tower stands at the world origin)
-``crane/joints/{joint}``           Transform3D per URDF joint (phi, s, theta1, theta2, l), from
-                                   ``UrdfJoint.compute_transform_columns`` of the computed values
-``rope``                           line strip trolley (s cos φ, s sin φ, 0) -> load (x, y, z)
+``crane/world``                    static identity transform viewer root ``tf#/`` -> the URDF's
+                                   root link (the rotary crane's ``tower``; the URDF's world frame)
+``crane/joints/{joint}``           Transform3D per URDF joint (rotary crane: phi, s, theta1,
+                                   theta2, l), from ``UrdfJoint.compute_transform_columns`` of
+                                   the computed values
+``rope``                           line strip suspension point -> load (x, y, z)
 ``load/path``                      static line strip of the actual load path (x, y, z)
 ``reference/path``                 static line strip of the reference path (x_ref, y_ref, z_ref)
 ``reference/waypoints``            static points: the path's waypoints (start and target included)
-``plots/q/{name}``                 scalars phi, s, l, theta1, theta2 [rad, m]
-``plots/u/{name}``                 scalars M_b, F, M_w [N·m, N, N·m] (applied inputs)
-``plots/u/{name}/feedforward``     closed loop only: M_b_ff, F_ff, M_w_ff
+``plots/q/{name}``                 scalars of the coordinates by joint name [rad, m]
+``plots/u/{name}``                 scalars of the applied inputs by name (rotary: M_b, F, M_w)
+``plots/u/{name}/feedforward``     closed loop only: <input>_ff
 ``plots/tension``                  rope tension [N]
 ``plots/error/{name}``             closed loop only: ex, ey, ez [m]
 =================================  ==========================================================
 
 The joint transforms and geometry are float32 inside Rerun (its Transform3D / shape components);
 the scalars are float64, so ``plots/q/phi`` holds ``results["phi"]`` exactly. A default blueprint
-(3D view beside tabs of time-series views) is stored in the file with the data.
+(3D view beside tabs of time-series views, its grid on the ground: the lowest point of the URDF's
+visual geometry) is stored in the file with the data.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from rerun.chunk import RrdReader
 from rerun.urdf import UrdfTree
 
 from crane_sim.io.results import Results
+from crane_sim.model.urdf import read_urdf
 
 __all__ = [
     "APPLICATION_ID",
@@ -64,7 +67,6 @@ __all__ = [
 APPLICATION_ID = "crane_sim"
 RECORDING_FILE = "recording.rrd"
 TIMELINE = "sim_time"
-URDF_ROOT_FRAME = "tower"
 VIEWER_ROOT_FRAME = "tf#/"
 """Rerun's implicit frame of the entity root ``/``, where rope and paths live."""
 
@@ -84,14 +86,8 @@ ENTITY_PATHS = {
 }
 """Entity path (templates) of everything the recording holds; see the module docstring."""
 
-Q_SERIES = {
-    "phi": "φ [rad]",
-    "s": "s [m]",
-    "l": "l [m]",
-    "theta1": "θ1 [rad]",
-    "theta2": "θ2 [rad]",
-}
-U_SERIES = {"M_b": "M_b [N·m]", "F": "F [N]", "M_w": "M_w [N·m]"}
+_SYMBOLS = {"phi": "φ", "theta1": "θ1", "theta2": "θ2"}
+"""Legend symbols of the paper's coordinates; other names are shown as they are."""
 ERROR_SERIES = {"ex": "e_x [m]", "ey": "e_y [m]", "ez": "e_z [m]"}
 
 _ROPE_STYLE = rr.LineStrips3D.from_fields(radii=0.02, colors=[235, 235, 235])
@@ -104,18 +100,27 @@ def open_hint(path: str | Path) -> str:
     return f"rerun {shlex.quote(str(path))}"
 
 
+def _labels(results: Results) -> tuple[dict[str, str], dict[str, str]]:
+    """Legend names with units of the coordinates and the inputs, from the model's description."""
+    crane = results.summary["crane"]
+    q = {n: f"{_SYMBOLS.get(n, n)} [{c['unit']}]" for n, c in crane["coordinates"].items()}
+    u = {n: f"{n} [{i['unit'].replace(' ', '·')}]" for n, i in crane["inputs"].items()}
+    return q, u
+
+
 def _series(results: Results) -> list[tuple[str, str, np.ndarray]]:
     """(entity path, legend name, values) of every scalar series of this run.
 
     The feedforward inputs and the load errors of a closed-loop run are included when present.
     """
     cols = results.columns
-    out = [(ENTITY_PATHS["q"].format(name=n), lab, cols[n]) for n, lab in Q_SERIES.items()]
-    out += [(ENTITY_PATHS["u"].format(name=n), lab, cols[n]) for n, lab in U_SERIES.items()]
+    q_labels, u_labels = _labels(results)
+    out = [(ENTITY_PATHS["q"].format(name=n), lab, cols[n]) for n, lab in q_labels.items()]
+    out += [(ENTITY_PATHS["u"].format(name=n), lab, cols[n]) for n, lab in u_labels.items()]
     out.append((ENTITY_PATHS["tension"], "tension [N]", cols["tension"]))
     out += [
         (ENTITY_PATHS["u_ff"].format(name=n), f"{lab} feedforward", cols[f"{n}_ff"])
-        for n, lab in U_SERIES.items()
+        for n, lab in u_labels.items()
         if f"{n}_ff" in cols
     ]
     out += [
@@ -127,7 +132,7 @@ def _series(results: Results) -> list[tuple[str, str, np.ndarray]]:
 
 
 def _urdf_path(results: Results) -> Path:
-    return Path(results.summary["scenario"]["crane"]["urdf"])
+    return Path(results.summary["crane"]["urdf"])
 
 
 def entity_paths(results: Results) -> list[str]:
@@ -172,12 +177,11 @@ def _log_crane(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) 
 
 
 def _log_paths(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) -> None:
-    """Rope per time point (trolley -> load) and the static actual and reference load paths."""
+    """Rope per time point (suspension point -> load) and the static actual and reference paths."""
     load = np.column_stack([results["x"], results["y"], results["z"]])
     reference = np.column_stack([results["x_ref"], results["y_ref"], results["z_ref"]])
-    phi, s = results["phi"], results["s"]
-    trolley = np.column_stack([s * np.cos(phi), s * np.sin(phi), np.zeros_like(s)])
-    rope = np.stack([trolley, load], axis=1)  # (N, 2, 3): one two-point strip per time
+    suspension = np.asarray(results.extra["suspension"]).T  # from the run's kinematics
+    rope = np.stack([suspension, load], axis=1)  # (N, 2, 3): one two-point strip per time
     rec.log(ENTITY_PATHS["rope"], _ROPE_STYLE, static=True)
     rec.send_columns(ENTITY_PATHS["rope"], [times], rr.LineStrips3D.columns(strips=rope))
     for key, points in (("load_path", load), ("reference_path", reference)):
@@ -195,28 +199,45 @@ def _log_series(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn)
         rec.send_columns(path, [times], rr.Scalars.columns(scalars=np.asarray(values, float)))
 
 
+def _scene_view(results: Results) -> tuple[float, tuple[float, ...], tuple[float, ...]]:
+    """(ground height, eye position, look target) for the 3D view, from the URDF and the paths.
+
+    The ground is the lowest point of the URDF's visual geometry (the rotary crane's base plate at
+    z = -10.2 m), else 1 m under the lowest load position; the eye looks at the middle of the
+    load's reference path from the side, far enough back to see the crane.
+    """
+    reference = np.vstack([results["x_ref"], results["y_ref"], results["z_ref"]])
+    bounds = read_urdf(_urdf_path(results)).visual_bounds
+    points = reference if bounds is None else np.hstack([reference, np.array(bounds).T])
+    ground = float(points[2].min() if bounds is not None else reference[2].min() - 1.0)
+    target = 0.5 * (reference.min(axis=1) + reference.max(axis=1))
+    size = float(np.linalg.norm(points.max(axis=1) - points.min(axis=1)))
+    direction = np.array([0.8, -0.5, 0.45]) / np.linalg.norm([0.8, -0.5, 0.45])
+    eye = target + max(size, 1.0) * 0.9 * direction
+    return ground, tuple(eye.tolist()), tuple(target.tolist())
+
+
 def _blueprint(results: Results) -> rrb.Blueprint:
     """3D scene beside tabs of time-series views (q | u | tension and errors)."""
     views = {path: rrb.TimeSeriesView(origin=path, name=name) for path, name, _ in _series(results)}
-    q_tabs = [views[ENTITY_PATHS["q"].format(name=n)] for n in Q_SERIES]
-    u_tabs = [views[ENTITY_PATHS["u"].format(name=n)] for n in U_SERIES]
+    q_tabs = [views[ENTITY_PATHS["q"].format(name=n)] for n in results.coordinate_names]
+    u_tabs = [views[ENTITY_PATHS["u"].format(name=n)] for n in results.input_names]
     other = [v for p, v in views.items() if p.startswith(("plots/tension", "plots/error"))]
+    ground, eye, target = _scene_view(results)
     scene = rrb.Spatial3DView(
         origin="/",
         contents=["+ /**", "- /plots/**"],
         name="crane",
         # URDF boxes and cylinders drawn solid (Rerun's default is a wireframe), the grid on the
-        # ground (z = -10.2 m, under the tower's base plate) instead of the girder plane z = 0
+        # ground of the URDF's geometry instead of the plane z = 0
         defaults=[
             rr.Boxes3D.from_fields(fill_mode="solid"),
             rr.Cylinders3D.from_fields(fill_mode="solid"),
         ],
         line_grid=rrb.LineGrid3D(
-            visible=True, spacing=2.0, plane=rr.components.Plane3D.XY.with_distance(-10.2)
+            visible=True, spacing=2.0, plane=rr.components.Plane3D.XY.with_distance(ground)
         ),
-        eye_controls=rrb.EyeControls3D(
-            position=(13.7, -8.1, 2.9), look_target=(1.8, 1.2, -3.9), eye_up=(0.0, 0.0, 1.0)
-        ),
+        eye_controls=rrb.EyeControls3D(position=eye, look_target=target, eye_up=(0.0, 0.0, 1.0)),
     )
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -261,8 +282,9 @@ def write_recording(results: Results, folder: Path, spawn: bool = False) -> Path
     """Write ``folder / "recording.rrd"`` for ``results`` and return its path.
 
     Args:
-        results: a run's results; ``summary["scenario"]["crane"]["urdf"]`` names the URDF whose
-            joints (phi, s, theta1, theta2, l) are driven by the columns of the same names.
+        results: a run's results; ``summary["crane"]["urdf"]`` names the URDF whose joints are
+            driven by the columns of the same names, ``extra["suspension"]`` holds the rope's
+            suspension point (3, N).
         folder: existing output (staging) folder; nothing is written outside it.
         spawn: also open the file in the Rerun viewer, only where a display exists (otherwise one
             line says how to open it later). Never raises for a missing viewer or display.

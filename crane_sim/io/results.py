@@ -8,7 +8,7 @@ killed run leaves no half-written folder and never damages an earlier one.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,13 +18,26 @@ import numpy as np
 from crane_sim.io.folders import staged_folder
 from crane_sim.io.json_write import dumps
 
-STATE_COLUMNS = ("phi", "s", "l", "theta1", "theta2", "dphi", "ds", "dl", "dtheta1", "dtheta2")
-INPUT_COLUMNS = ("M_b", "F", "M_w")
 LOAD_COLUMNS = ("x", "y", "z", "x_ref", "y_ref", "z_ref", "tension")
-TRAJECTORY_COLUMNS = ("t", *STATE_COLUMNS, *INPUT_COLUMNS, *LOAD_COLUMNS)
-"""Columns every trajectory.csv has, in this order (DESIGN.md contract)."""
-CLOSED_LOOP_COLUMNS = ("M_b_ff", "F_ff", "M_w_ff", "ex", "ey", "ez")
-"""Columns a closed-loop run adds (feedforward inputs, load error e = actual − reference)."""
+ERROR_COLUMNS = ("ex", "ey", "ez")
+"""Load error e = actual − reference, closed-loop runs only."""
+
+
+def trajectory_columns(coordinates: Sequence[str], inputs: Sequence[str]) -> tuple[str, ...]:
+    """The columns of a crane's trajectory.csv, in order (DESIGN.md contract): t, the coordinates
+    by joint name, their rates d<name>, the inputs by name, load position, reference, tension."""
+    return ("t", *coordinates, *(f"d{c}" for c in coordinates), *inputs, *LOAD_COLUMNS)
+
+
+def closed_loop_columns(inputs: Sequence[str]) -> tuple[str, ...]:
+    """Columns a closed-loop run adds: the feedforward inputs <name>_ff and the load errors."""
+    return (*(f"{name}_ff" for name in inputs), *ERROR_COLUMNS)
+
+
+ROTARY_COORDINATES = ("phi", "s", "l", "theta1", "theta2")
+ROTARY_INPUTS = ("M_b", "F", "M_w")
+TRAJECTORY_COLUMNS = trajectory_columns(ROTARY_COORDINATES, ROTARY_INPUTS)
+"""The columns of the shipped rotary crane's trajectory.csv (models/crane.urdf)."""
 
 Writer = Callable[["Results", Path], None]
 
@@ -34,8 +47,10 @@ class Results:
     """Time series of one run plus its summary.
 
     Attributes:
-        columns: name -> array of shape (N,), in CSV order; at least TRAJECTORY_COLUMNS.
-        summary: JSON-serialisable dict (scenario, solver statistics, wall time, error maxima).
+        columns: name -> array of shape (N,), in CSV order; at least
+            ``trajectory_columns(coordinate_names, input_names)``.
+        summary: JSON-serialisable dict (scenario, the crane's description, solver statistics,
+            wall time, error maxima); ``summary["crane"]`` names the coordinates and inputs.
         extra: further arrays for figures and recordings that are not CSV columns.
     """
 
@@ -44,7 +59,10 @@ class Results:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        missing = [c for c in TRAJECTORY_COLUMNS if c not in self.columns]
+        if "crane" not in self.summary:
+            raise ValueError("results need summary['crane'] (the model's coordinates and inputs)")
+        expected = trajectory_columns(self.coordinate_names, self.input_names)
+        missing = [c for c in expected if c not in self.columns]
         if missing:
             raise ValueError(f"results lack the contract columns {missing}")
         lengths = {name: np.shape(col) for name, col in self.columns.items()}
@@ -53,6 +71,16 @@ class Results:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        """The crane's coordinates (joint names) in crane order, as in the CSV."""
+        return tuple(self.summary["crane"]["coordinates"])
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The crane's inputs by name, as in the CSV."""
+        return tuple(self.summary["crane"]["inputs"])
 
     @property
     def t(self) -> np.ndarray:

@@ -5,11 +5,11 @@ maneuver 1 with the paper's crane data, section 6.2)::
 
     name = "maneuver1"                  # default: the file's stem
     description = "..."                 # default: ""
-    [crane]       # CraneParameters: urdf, load_mass, ..., winch_damping
+    [crane]       # CraneParameters: urdf, load_link, [crane.inputs], load_mass, ..., winch_damping
     [trajectory]  # kind = "line" | "cylindrical", start, target, duration, accel_time
     [solver]      # method = "flat" | "bdf1" ... "bdf5", dt, tol, max_iter
     [control]     # mode = "open_loop" | "hybrid", beta, alpha, gamma
-    [plant]       # initial_offset, bridge/trolley/winch_damping,
+    [plant]       # initial_offset, the [crane] override keys (load_mass, ..., winch_damping),
                   # wind = {kind = "gust" | "table", ...}
 
 Every user mistake raises :class:`~crane_sim.errors.ScenarioError` with one line that names the key
@@ -23,7 +23,7 @@ import copy
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,14 @@ from crane_sim.checks import (
 from crane_sim.control.wind import WIND_KINDS, GustWind, TableWind, Wind
 from crane_sim.errors import ScenarioError
 from crane_sim.io.size import check_size
-from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters
+from crane_sim.model.parameters import (
+    DEFAULT_URDF,
+    OVERRIDES,
+    CraneOverrides,
+    CraneParameters,
+    InputSpec,
+)
+from crane_sim.model.roles import check_overrides, crane_roles
 from crane_sim.model.shipped import shipped_folder
 from crane_sim.plan.limits import Limits
 
@@ -288,45 +295,29 @@ class ControlSpec:
 
 
 @dataclass(frozen=True)
-class PlantSpec:
+class PlantSpec(CraneOverrides):
     """The "real crane" used in closed-loop runs, which may differ from the control model.
+
+    The real crane is the [crane] model with every override key of :data:`OVERRIDES` given here
+    applied on top (its load mass, damping, winch, ...: see ``crane_sim.model.parameters``).
 
     Attributes:
         initial_offset: load start position minus trajectory.start [dx, dy, dz] in m.
-        bridge_damping: D_φ of the plant [N m s]; None = same as [crane].
-        trolley_damping: D_s of the plant [N s/m]; None = same as [crane].
-        winch_damping: D_α of the plant [N m s]; None = same as [crane].
+        load_mass ... winch_damping: the real crane's values; None = the control model's.
         wind: external force on the load, or None.
     """
 
     initial_offset: Vector3 = (0.0, 0.0, 0.0)
-    bridge_damping: float | None = None
-    trolley_damping: float | None = None
-    winch_damping: float | None = None
     wind: Wind | None = None
 
     def __post_init__(self) -> None:
         offset = vector3(self.initial_offset, "plant.initial_offset", "[dx, dy, dz]")
         object.__setattr__(self, "initial_offset", offset)
-        for name in ("bridge_damping", "trolley_damping", "winch_damping"):
-            value = optional_number(getattr(self, name), f"plant.{name}")
-            object.__setattr__(self, name, value)
+        self.check_overrides("plant")
         if self.wind is not None and not isinstance(self.wind, GustWind | TableWind):
             raise ScenarioError(
                 f"plant.wind must be a GustWind, a TableWind or None, got {show(self.wind)}"
             )
-
-    def damping(self, crane: CraneParameters) -> tuple[float, float, float]:
-        """The plant's (bridge, trolley, winch) damping, falling back to ``crane``'s values."""
-
-        def pick(own: float | None, model: float) -> float:
-            return float(model) if own is None else own
-
-        return (
-            pick(self.bridge_damping, crane.bridge_damping),
-            pick(self.trolley_damping, crane.trolley_damping),
-            pick(self.winch_damping, crane.winch_damping),
-        )
 
     def wind_force(self, t: np.ndarray | float) -> np.ndarray:
         """Wind force on the load, shape (3, N); zeros without wind."""
@@ -391,10 +382,6 @@ class Scenario:
                     f"Scenario({name}=...) must be {allowed} (the [{name}] table of a scenario "
                     f"file), got {show(value)} ({type(value).__name__})"
                 )
-        if self.plant is not None and self.plant.winch_damping is not None:
-            damping, radius = self.plant.winch_damping, self.crane.winch_radius
-            given = f"plant.winch_damping = {damping:g}, crane.winch_radius = {radius:g}"
-            derived(damping / radius**2, "plant.winch_damping / crane.winch_radius²", given)
         limit = self.trajectory.duration / 10.0
         if self.solver.dt > limit * (1.0 + 1e-12):
             raise ScenarioError(
@@ -409,6 +396,9 @@ class Scenario:
                 "control.mode = 'hybrid' needs an inverse model to advance in the loop: "
                 "solver.method must be one of bdf1 … bdf5, got 'flat'"
             )
+        if self.plant is not None:  # the plant's overrides must fit the crane too
+            roles = crane_roles(self.crane.urdf, self.crane.load_link, self.crane.inputs)
+            check_overrides(roles, self.plant.overrides(), "plant", self.crane.overrides())
         if self.source is not None:
             if not isinstance(self.source, str | Path):
                 raise ScenarioError(
@@ -441,6 +431,8 @@ class Scenario:
         """Plain JSON-serialisable dict (paths as strings); its tables parse back unchanged."""
         crane = {f.name: getattr(self.crane, f.name) for f in fields(self.crane)}
         crane["urdf"] = str(self.crane.urdf)
+        inputs = self.crane.inputs
+        crane["inputs"] = None if inputs is None else {i.name: i.to_dict() for i in inputs}
         out: dict[str, Any] = {
             "name": self.name,
             "description": self.description,
@@ -586,7 +578,7 @@ def override_scenario(
 TOP_LEVEL_KEYS = (
     "name", "description", "crane", "trajectory", "solver", "control", "plant", "limits"
 )  # fmt: skip
-CRANE_KEYS = tuple(f.name for f in fields(CraneParameters))
+CRANE_KEYS = CraneParameters.keys()
 TRAJECTORY_KEYS = tuple(f.name for f in fields(TrajectorySpec))
 LIMITS_KEYS = tuple(f.name for f in fields(Limits))
 TRAJECTORY_KIND_KEYS = {
@@ -613,10 +605,22 @@ def _parse_crane(table: dict[str, Any] | None, base_dir: Path) -> CraneParameter
     check_keys(table, "crane", CRANE_KEYS)
     kwargs: dict[str, Any] = {}
     for key, value in table.items():
-        if key == "urdf":
-            continue
-        number(value, f"crane.{key}")  # type and finiteness; bounds are CraneParameters'
-        kwargs[key] = value
+        if key in OVERRIDES:
+            number(value, f"crane.{key}")  # type and finiteness; bounds are CraneParameters'
+            kwargs[key] = value
+    if "load_link" in table:
+        link = table["load_link"]
+        if not isinstance(link, str) or not link.strip():
+            raise ScenarioError(f"crane.load_link must be a link name, got {show(link)}")
+        kwargs["load_link"] = link
+    if "inputs" in table:
+        inputs = sub_table(table, "inputs", "crane.inputs")
+        assert inputs is not None
+        if not inputs:
+            raise ScenarioError(
+                'crane.inputs is empty: name the joint each input drives, e.g. F_x = "bridge"'
+            )
+        kwargs["inputs"] = tuple(InputSpec.parse(name, value) for name, value in inputs.items())
     if "urdf" in table:
         raw = table["urdf"]
         if not isinstance(raw, str | Path) or not str(raw).strip():
@@ -627,7 +631,7 @@ def _parse_crane(table: dict[str, Any] | None, base_dir: Path) -> CraneParameter
         if not urdf.is_absolute():
             urdf = base_dir / urdf
         urdf = urdf.resolve()
-        if not urdf.is_file():
+        if not urdf.exists():
             raise ScenarioError(
                 f"crane.urdf = {show(str(raw))}: file not found (looked for {urdf}; relative "
                 f"paths are resolved against the scenario's folder {base_dir})"
@@ -635,9 +639,7 @@ def _parse_crane(table: dict[str, Any] | None, base_dir: Path) -> CraneParameter
         kwargs["urdf"] = urdf
     else:
         kwargs["urdf"] = DEFAULT_URDF
-    crane = CraneParameters(**kwargs)  # bounds: ParameterError naming crane.<key>, raw value
-    as_float = {k: float(v) for k, v in kwargs.items() if k != "urdf" and isinstance(v, int)}
-    return replace(crane, **as_float) if as_float else crane
+    return CraneParameters(**kwargs)  # bounds and the URDF: one line naming crane.<key>
 
 
 def _read_table_file(raw: Any, base_dir: Path) -> tuple[Path, list[float], list[list[float]]]:
@@ -877,16 +879,20 @@ def resolve_shipped(spec: str | Path, folder: Path, what: str) -> Path:
         ScenarioError: neither a file nor a shipped one; the message lists the shipped ones.
     """
     path = Path(spec).expanduser()
-    if path.exists():
+    if path.exists() and not path.is_dir():
         return path
     if path.name == str(spec):  # a bare name (no folder part) may be a shipped file
         shipped = folder / f"{str(spec).removesuffix('.toml')}.toml"
-        if shipped.is_file():
+        if shipped.is_file():  # also when a folder of that name (an output?) is here
             return shipped
+        if path.exists():
+            return path
         names = ", ".join(p.stem for p in sorted(folder.glob("*.toml"))) or "none"
         raise ScenarioError(
             f"{what} file not found: {spec} (nor is it a shipped {what}; shipped: {names})"
         )
+    if path.exists():
+        return path
     raise ScenarioError(f"{what} file not found: {spec}")
 
 

@@ -1,15 +1,24 @@
-"""The crane model: a URDF loaded into Pinocchio with the paper's parameters (2.1), its casadi twin.
+"""The crane model: a URDF loaded into Pinocchio with the scenario's overrides (2.1), its casadi twin.
 
-M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of eqs. (2.7)-(2.9) from Pinocchio, and the same as exact symbolic expressions
-(the casadi twin, imported on first use: a run whose compiled code is cached never needs casadi).
+M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of eqs. (2.7)-(2.9) from Pinocchio, the crane's structure (carriers, swing
+joints, hoist, load) read from the URDF, and the same dynamics as exact symbolic expressions (the casadi
+twin, imported on first use: a run whose compiled code is cached never needs casadi).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from crane_sim.model.crane import INPUT_NAMES, PAPER_COORDINATES, CraneEvaluator, CraneModel
-from crane_sim.model.parameters import DEFAULT_URDF, CraneParameters, ParameterError
+from crane_sim.model.crane import CraneEvaluator, CraneModel, JointLimits, PhysicalValue
+from crane_sim.model.kinematics import RopeKinematics
+from crane_sim.model.parameters import (
+    DEFAULT_URDF,
+    OVERRIDES,
+    CraneParameters,
+    InputSpec,
+    ParameterError,
+)
+from crane_sim.model.roles import CraneInput, CraneRoles, crane_roles
 from crane_sim.model.system import ServoSystem, SystemEvaluator, mass_matrix
 
 if TYPE_CHECKING:
@@ -17,15 +26,21 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_URDF",
-    "INPUT_NAMES",
-    "PAPER_COORDINATES",
+    "OVERRIDES",
     "CraneEvaluator",
+    "CraneInput",
     "CraneModel",
     "CraneParameters",
+    "CraneRoles",
+    "InputSpec",
+    "JointLimits",
     "ParameterError",
+    "PhysicalValue",
+    "RopeKinematics",
     "ServoSystem",
     "SymbolicDynamics",
     "SystemEvaluator",
+    "crane_roles",
     "mass_matrix",
     "symbolic_dynamics",
 ]

@@ -1,163 +1,365 @@
-"""The rotary crane of Fig. 1: URDF -> Pinocchio model with the paper's parameters applied.
+"""A crane from its URDF: the pin.Model with the scenario's overrides applied, its inputs and limits.
 
-Coordinates are exposed in the paper's order q = [φ, s, l, θ1, θ2] (DESIGN.md); Pinocchio's chain
-order is [φ, s, θ1, θ2, l]. The map between the two is built from the joint *names*.
+The URDF is the truth (masses, inertias, damping, limits, the inputs of its transmissions); a
+scenario key replaces a value only where it is given, and :attr:`CraneModel.values` records each
+physical value used and where it came from. Coordinates are exposed in crane order
+[carrier 1, carrier 2, hoist, swing 1, swing 2] (:mod:`crane_sim.model.roles`; the paper's
+q = [φ, s, l, θ1, θ2] for the rotary crane); Pinocchio's chain order may differ, and the map between
+the two is built from the joint *names*.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from crane_sim.errors import ScenarioError
-from crane_sim.model.parameters import CraneParameters
+from crane_sim.model.kinematics import RopeKinematics
+from crane_sim.model.parameters import CraneParameters, check_override
+from crane_sim.model.roles import CraneInput, CraneRoles, check_overrides, crane_roles
 from crane_sim.model.system import ServoSystem, SystemEvaluator
 
-PAPER_COORDINATES = ("phi", "s", "l", "theta1", "theta2")
-"""Coordinate names in the paper's order (section 2); they are also the URDF joint names."""
-INPUT_NAMES = ("M_b", "F", "M_w")
-"""Control inputs u = [M_b, F, M_w] (section 2)."""
-INDEPENDENT_COORDINATES = ("phi", "s")
-"""Independent coordinates of the partitioning (4.2); l, θ1, θ2 are the dependent ones."""
-LOAD_FRAME = "load"
-TROLLEY_FRAME = "trolley"
-BRIDGE_JOINT, TROLLEY_JOINT, HOIST_JOINT = "phi", "s", "l"
+__all__ = ["DEFAULT_GRAVITY", "CraneEvaluator", "CraneModel", "JointLimits", "PhysicalValue"]
+
+DEFAULT_GRAVITY = 9.81
+"""g [m/s²] when the scenario gives none (the paper's value; a URDF has no gravity)."""
 
 
-def _point_mass_inertia(mass: float, inertia: pin.Inertia) -> pin.Inertia:
+@dataclass(frozen=True)
+class PhysicalValue:
+    """A value the model uses, its SI unit and where it came from ("URDF", "scenario (...)", ...)."""
+
+    value: float
+    unit: str
+    source: str
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """The URDF ``<limit>`` of a joint: position range, |velocity| and |effort| bounds (SI)."""
+
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+
+
+def _scaled_mass(mass: float, inertia: pin.Inertia) -> pin.Inertia:
     """The body inertia with its mass (and rotational inertia, proportionally) set to ``mass``."""
     scale = mass / inertia.mass if inertia.mass > 0 else 0.0
     return pin.Inertia(mass, inertia.lever.copy(), inertia.inertia * scale)
 
 
-def _with_axis_inertia(axis_inertia: float, inertia: pin.Inertia) -> pin.Inertia:
-    """The body inertia rescaled so its moment of inertia about the joint's z axis is ``axis_inertia``."""
+def _axis_moment(inertia: pin.Inertia, axis: np.ndarray) -> float:
+    """Moment of inertia about the joint axis through the joint origin (Steiner included)."""
     lever = inertia.lever
-    steiner = inertia.mass * (lever[0] ** 2 + lever[1] ** 2)
-    rotational = inertia.inertia.copy()
-    rotational[2, 2] = axis_inertia - steiner
-    if rotational[2, 2] < 0:
-        raise ScenarioError(
-            f"crane.bridge_inertia = {axis_inertia} is below the bridge mass's own share "
-            f"{steiner:.6g} kg m^2 about the slewing axis"
-        )
-    return pin.Inertia(inertia.mass, lever.copy(), rotational)
+    return float(
+        axis @ inertia.inertia @ axis + inertia.mass * (lever @ lever - (axis @ lever) ** 2)
+    )
 
 
-def _build_model(params: CraneParameters) -> pin.Model:
-    """Load the URDF and apply the parameter overrides; the single path from file to model."""
-    try:
-        model = pin.buildModelFromUrdf(str(params.urdf))
-    except (RuntimeError, ValueError) as exc:
-        raise ScenarioError(f"crane.urdf: cannot load {params.urdf}: {exc}") from exc
-    missing = [name for name in PAPER_COORDINATES if not model.existJointName(name)]
-    if missing or model.nv != len(PAPER_COORDINATES) or not model.existFrame(LOAD_FRAME):
+def _with_axis_moment(
+    moment: float, inertia: pin.Inertia, axis: np.ndarray, key: str
+) -> pin.Inertia:
+    """The body inertia changed along a aᵀ only, so its moment about the joint axis is ``moment``."""
+    rotational = inertia.inertia + (moment - _axis_moment(inertia, axis)) * np.outer(axis, axis)
+    if axis @ rotational @ axis < 0:
+        share = moment - axis @ rotational @ axis
         raise ScenarioError(
-            f"crane.urdf: {params.urdf} must have exactly the joints {PAPER_COORDINATES} and a "
-            f"link {LOAD_FRAME!r}; missing {missing}, nv = {model.nv}"
+            f"{key} = {moment:g} is below the body mass's own share {share:.6g} kg m^2 about the "
+            "joint axis"
         )
-    load_joint = model.frames[model.getFrameId(LOAD_FRAME)].parentJoint
-    trolley_joint = model.getJointId(TROLLEY_JOINT)
-    bridge_joint = model.getJointId(BRIDGE_JOINT)
-    if load_joint != model.getJointId(HOIST_JOINT):
-        raise ScenarioError(
-            f"crane.urdf: the load link must be carried by the joint {HOIST_JOINT!r}"
+    return pin.Inertia(inertia.mass, inertia.lever.copy(), rotational)
+
+
+class _Values:
+    """The physical values of a crane as they are resolved, with their sources."""
+
+    def __init__(self, overrides: Mapping[str, tuple[float, str]]) -> None:
+        self.overrides = overrides
+        self.values: dict[str, PhysicalValue] = {}
+
+    def pick(self, name: str, key: str | None, urdf_value: float, unit: str, urdf: str) -> float:
+        """The scenario's ``key`` where given, else the URDF's value; recorded under ``name``."""
+        if key is not None and key in self.overrides:
+            value, table = self.overrides[key]
+            self.values[name] = PhysicalValue(value, unit, f"scenario ({table}.{key})")
+            return value
+        self.values[name] = PhysicalValue(float(urdf_value), unit, urdf)
+        return float(urdf_value)
+
+
+def _resolved_inputs(roles: CraneRoles, values: _Values) -> tuple[CraneInput, ...]:
+    """The inputs with the winch overrides applied (crane.winch_radius, crane.winch_inertia)."""
+    out = []
+    for item in roles.inputs:
+        if item.is_winch:
+            assert item.winch_radius is not None
+            source = (
+                item.source
+                if item.source != "URDF transmission"
+                else f"URDF transmission {item.name!r}"
+            )
+            radius = values.pick(
+                f"{item.name}.winch_radius", "winch_radius", item.winch_radius, "m", source
+            )
+            inertia = values.pick(
+                f"{item.name}.winch_inertia", "winch_inertia", item.winch_inertia, "kg m^2", source
+            )
+            item = replace(item, winch_radius=radius, winch_inertia=inertia)
+        out.append(item)
+    return tuple(out)
+
+
+def _build(
+    roles: CraneRoles, overrides: Mapping[str, tuple[float, str]]
+) -> tuple[pin.Model, tuple[CraneInput, ...], np.ndarray, dict[str, PhysicalValue]]:
+    """The pin.Model with every override applied, the inputs, the damping vector and the values."""
+    model = pin.Model(roles.model)  # a copy: the structure's model is shared (cached)
+    values = _Values(overrides)
+    joint_id = {name: model.getJointId(name) for name in roles.coordinates}
+    bridge, trolley = roles.carriers
+    hoist = joint_id[roles.hoist]
+    load_body = model.inertias[hoist]
+    mass = values.pick("load_mass", "load_mass", load_body.mass, "kg", "URDF")
+    if mass != load_body.mass:  # a point mass at the load link's origin (checked for the URDF's)
+        frame = model.frames[model.getFrameId(roles.load_link)].placement.translation
+        model.inertias[hoist] = pin.Inertia(mass, frame.copy(), np.zeros((3, 3)))
+    for name, joint, key in (
+        ("trolley_mass", trolley, "trolley_mass"),
+        ("bridge_mass", bridge, "bridge_mass"),
+    ):
+        body = model.inertias[joint_id[joint]]
+        value = values.pick(name, key, body.mass, "kg", "URDF")
+        if value != body.mass:
+            model.inertias[joint_id[joint]] = _scaled_mass(value, body)
+    if roles.joint(bridge).type == "revolute":
+        axis = np.asarray(roles.joint(bridge).axis)
+        body = model.inertias[joint_id[bridge]]
+        moment = values.pick(
+            "bridge_inertia", "bridge_inertia", _axis_moment(body, axis), "kg m^2", "URDF"
         )
-    model.inertias[load_joint] = _point_mass_inertia(params.load_mass, model.inertias[load_joint])
-    model.inertias[trolley_joint] = _point_mass_inertia(
-        params.trolley_mass, model.inertias[trolley_joint]
-    )
-    model.inertias[bridge_joint] = _with_axis_inertia(
-        params.bridge_inertia, model.inertias[bridge_joint]
-    )
-    hoist_v = model.joints[model.getJointId(HOIST_JOINT)].idx_v
+        if moment != _axis_moment(body, axis):
+            model.inertias[joint_id[bridge]] = _with_axis_moment(
+                moment, body, axis, f"{overrides['bridge_inertia'][1]}.bridge_inertia"
+            )
+    gravity = values.pick("gravity", "gravity", DEFAULT_GRAVITY, "m/s^2", "default (the paper's g)")
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -gravity]), np.zeros(3))
+    inputs = _resolved_inputs(roles, values)
     model.armature[:] = 0.0
-    model.armature[hoist_v] = params.winch_inertia / params.winch_radius**2
-    model.gravity = pin.Motion(np.array([0.0, 0.0, -params.gravity]), np.zeros(3))
-    return model
-
-
-def _rest_guess(gamma0: np.ndarray, pin_index: np.ndarray) -> np.ndarray:
-    """Rope vertical under the load: φ = atan2(y, x), s = r, l = −z, θ1 = θ2 = 0 (Pinocchio order)."""
-    paper = np.array(
-        [np.arctan2(gamma0[1], gamma0[0]), np.hypot(gamma0[0], gamma0[1]), -gamma0[2], 0, 0]
-    )
-    guess = np.empty(5)
-    guess[pin_index] = paper
-    return guess
+    for item in inputs:
+        model.armature[model.joints[joint_id[item.joint]].idx_v] = item.reflected(
+            item.winch_inertia
+        )
+    damping = np.zeros(model.nv)
+    keys = {bridge: "bridge_damping", trolley: "trolley_damping"}
+    winch = roles.winch()
+    for name in roles.coordinates:
+        joint = roles.joint(name)
+        unit = "N m s/rad" if joint.type == "revolute" else "N s/m"
+        if winch is not None and name == winch.joint and "winch_damping" in overrides:
+            d_alpha, table = overrides["winch_damping"]
+            resolved = next(i for i in inputs if i.name == winch.name)
+            value = resolved.reflected(d_alpha)
+            source = f"scenario ({table}.winch_damping = {d_alpha:g} N m s on the winch angle)"
+            values.values[f"damping.{name}"] = PhysicalValue(value, unit, source)
+        else:
+            value = values.pick(f"damping.{name}", keys.get(name), joint.damping, unit, "URDF")
+        damping[model.joints[joint_id[name]].idx_v] = value
+    return model, inputs, damping, values.values
 
 
 @dataclass(frozen=True, eq=False)
 class CraneModel:
-    """The crane of Fig. 1 as a :class:`ServoSystem`, plus the paper-order view of its quantities.
+    """A crane as a :class:`ServoSystem`, plus the crane-order view of its quantities.
 
-    Build it with :meth:`from_parameters`. ``pin_index[i]`` is the Pinocchio index of the paper
-    coordinate ``PAPER_COORDINATES[i]``, so ``q_pin[pin_index] == q_paper``.
+    Build it with :meth:`from_parameters`. ``pin_index[i]`` is the Pinocchio index of the
+    coordinate ``coordinate_names[i]``, so ``q_pin[pin_index] == q_crane``.
+
+    Attributes:
+        params: the scenario's crane; roles: the roles of the URDF's joints, checked.
+        system: the servo system (Pinocchio order); inputs: the control inputs, resolved.
+        values: every physical value used, with its unit and source (summary.json).
+        kinematics: the flat-output kinematics K(q) = [Φ(q); e(q)].
     """
 
     params: CraneParameters
+    roles: CraneRoles
     system: ServoSystem
     pin_index: np.ndarray
+    inputs: tuple[CraneInput, ...]
+    values: dict[str, PhysicalValue]
+    kinematics: RopeKinematics
 
     @classmethod
-    def from_parameters(cls, params: CraneParameters | None = None) -> CraneModel:
-        """Crane model from the URDF with ``params`` (paper data by default) applied."""
+    def from_parameters(
+        cls,
+        params: CraneParameters | None = None,
+        overrides: Mapping[str, float] | None = None,
+        table: str = "plant",
+    ) -> CraneModel:
+        """The crane of ``params`` (the shipped crane by default), with ``overrides`` on top.
+
+        ``overrides`` are further keys of :data:`OVERRIDES` (the real crane's ``[plant]``), named
+        ``table.key`` in messages and sources.
+        """
         params = params or CraneParameters()
-        model = _build_model(params)
-        pin_index = np.array([model.joints[model.getJointId(n)].idx_v for n in PAPER_COORDINATES])
-        actuation = np.zeros((len(INPUT_NAMES), model.nv))
-        actuation[0, pin_index[0]] = 1.0  # M_b on φ
-        actuation[1, pin_index[1]] = 1.0  # F on s
-        actuation[2, pin_index[2]] = 1.0 / params.winch_radius  # M_w / r_w on l, eq. (2.9)
-        damping = np.zeros(model.nv)
-        damping[pin_index[0]] = params.bridge_damping
-        damping[pin_index[1]] = params.trolley_damping
-        damping[pin_index[2]] = params.winch_damping / params.winch_radius**2
+        roles = crane_roles(params.urdf, params.load_link, params.inputs)
+        extra = {k: check_override(k, v, table) for k, v in (overrides or {}).items()}
+        check_overrides(roles, extra, table, params.overrides())
+        chosen = {k: (v, "crane") for k, v in params.overrides().items()}
+        chosen.update({k: (v, table) for k, v in extra.items() if v is not None})
+        model, inputs, damping, values = _build(roles, chosen)
+        pin_index = np.array([model.joints[model.getJointId(n)].idx_v for n in roles.coordinates])
+        actuation = np.zeros((len(inputs), model.nv))
+        for row, item in enumerate(inputs):  # eq. (2.9): u on the joint, M_w / r_w for a winch
+            actuation[row, model.joints[model.getJointId(item.joint)].idx_v] = item.gain
+        kinematics = RopeKinematics(model, roles.load_link, roles.hoist, roles.carriers)
+
+        def rest_guess(gamma: np.ndarray) -> np.ndarray:  # the rope straight down (along g)
+            down = np.zeros_like(gamma)
+            down[2] = -1.0
+            return kinematics.find(np.concatenate([gamma, down]), "rest")
+
         system = ServoSystem(
             model=model,
-            output_frame=LOAD_FRAME,
+            output_frame=roles.load_link,
             actuation=actuation,
             damping=damping,
-            independent=tuple(
-                int(pin_index[PAPER_COORDINATES.index(n)]) for n in INDEPENDENT_COORDINATES
-            ),
-            input_names=INPUT_NAMES,
-            rest_guess_map=lambda gamma: _rest_guess(gamma, pin_index),
+            independent=tuple(int(pin_index[i]) for i in range(len(roles.carriers))),
+            input_names=tuple(i.name for i in inputs),
+            rest_guess_map=rest_guess,
         )
-        return cls(params=params, system=system, pin_index=pin_index)
+        return cls(
+            params=params, roles=roles, system=system, pin_index=pin_index,
+            inputs=inputs, values=values, kinematics=kinematics,
+        )  # fmt: skip
 
-    # -- coordinate order ------------------------------------------------------------------------
-    def to_pin(self, paper: np.ndarray) -> np.ndarray:
-        """Reorder paper-order coordinates (first axis) into Pinocchio order."""
-        paper = np.asarray(paper, dtype=float)
-        out = np.empty_like(paper)
-        out[self.pin_index] = paper
+    # -- names and data ------------------------------------------------------------------------
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        """Joint names in crane order (the CSV coordinate columns)."""
+        return self.roles.coordinates
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Input names in the order of u (the CSV input columns)."""
+        return self.system.input_names
+
+    @property
+    def urdf(self):
+        """Path of the crane's URDF."""
+        return self.roles.urdf.path
+
+    @property
+    def load_mass(self) -> float:
+        """m [kg], the point-mass load."""
+        return self.values["load_mass"].value
+
+    @property
+    def trolley_mass(self) -> float:
+        """m_t [kg], the mass of the body the rope hangs from."""
+        return self.values["trolley_mass"].value
+
+    @property
+    def gravity_vector(self) -> np.ndarray:
+        """g_vec [m/s²], (0, 0, −g)."""
+        return np.asarray(self.system.model.gravity.linear, dtype=float).copy()
+
+    @property
+    def joint_limits(self) -> dict[str, JointLimits]:
+        """The URDF limits of every coordinate, by joint name."""
+        out = {}
+        for name in self.coordinate_names:
+            joint = self.roles.joint(name)
+            out[name] = JointLimits(joint.lower, joint.upper, joint.velocity, joint.effort)  # type: ignore[arg-type]
+        return out
+
+    @property
+    def input_limits(self) -> dict[str, float]:
+        """|u| bound of each input from its joint's URDF effort (a winch: effort × r_w)."""
+        limits = self.joint_limits
+        return {i.name: limits[i.joint].effort / i.gain for i in self.inputs}
+
+    def rope_length(self, q: np.ndarray) -> np.ndarray:
+        """Length of the rope from the suspension point to the load, for crane-order q (5, N)."""
+        return np.asarray(q)[self.coordinate_names.index(self.roles.hoist)] + self.roles.rope_offset
+
+    def describe(self) -> dict[str, Any]:
+        """The model as summary.json records it: names, units, values and their sources, limits."""
+        model = self.system.model
+        data = model.createData()
+        pin.forwardKinematics(model, data, pin.neutral(model))
+        coordinates = {}
+        for name, limits in self.joint_limits.items():
+            joint = self.roles.joint(name)
+            placement = data.oMi[model.getJointId(name)]
+            role = (
+                "hoist" if name == self.roles.hoist
+                else "swing" if name in self.roles.swings else "carrier"
+            )  # fmt: skip
+            coordinates[name] = {
+                "role": role, "type": joint.type, "unit": "rad" if joint.type == "revolute" else "m",
+                "lower": limits.lower, "upper": limits.upper, "velocity_limit": limits.velocity,
+                "effort_limit": limits.effort,
+                "axis": (placement.rotation @ np.asarray(joint.axis)).tolist(),
+                "origin": placement.translation.tolist(),
+            }  # fmt: skip
+        inputs = {}
+        for item in self.inputs:
+            revolute = self.roles.joint(item.joint).type == "revolute"
+            entry: dict[str, Any] = {
+                "joint": item.joint, "unit": "N m" if revolute or item.is_winch else "N",
+                "limit": self.input_limits[item.name], "source": item.source,
+            }  # fmt: skip
+            if item.is_winch:
+                entry.update(winch_radius=item.winch_radius, winch_inertia=item.winch_inertia)
+            inputs[item.name] = entry
+        return {
+            "urdf": str(self.urdf),
+            "load_link": self.roles.load_link,
+            "coordinates": coordinates,
+            "inputs": inputs,
+            "values": {
+                k: {"value": v.value, "unit": v.unit, "source": v.source}
+                for k, v in self.values.items()
+            },
+        }
+
+    # -- coordinate order ----------------------------------------------------------------------
+    def to_pin(self, crane_order: np.ndarray) -> np.ndarray:
+        """Reorder crane-order coordinates (first axis) into Pinocchio order."""
+        crane_order = np.asarray(crane_order, dtype=float)
+        out = np.empty_like(crane_order)
+        out[self.pin_index] = crane_order
         return out
 
     def to_paper(self, pin_order: np.ndarray) -> np.ndarray:
-        """Reorder Pinocchio-order coordinates (first axis) into the paper's order."""
+        """Reorder Pinocchio-order coordinates (first axis) into crane order (the paper's)."""
         return np.asarray(pin_order, dtype=float)[self.pin_index]
 
-    # -- numeric quantities in the paper's order -------------------------------------------------
+    # -- numeric quantities in crane order -------------------------------------------------------
     def evaluator(self) -> CraneEvaluator:
-        """A numeric evaluator (own pin.Data) working in the paper's coordinate order."""
+        """A numeric evaluator (own pin.Data) working in crane order."""
         return CraneEvaluator(self)
 
     @property
     def actuation_matrix(self) -> np.ndarray:
-        """B of eq. (2.9) in paper order: [[1,0,0,0,0],[0,1,0,0,0],[0,0,1/r_w,0,0]]."""
+        """B of eq. (2.9) in crane order (the rotary crane: rows [1,0,0,0,0], [0,1,0,0,0], [0,0,1/r_w,0,0])."""
         return self.system.actuation[:, self.pin_index]
 
     @property
     def damping_vector(self) -> np.ndarray:
-        """Generalized damping [D_φ, D_s, D_α/r_w², 0, 0] (paper order), force −d ⊙ q̇ (2.1)."""
+        """Generalized damping d in crane order (rotary: [D_φ, D_s, D_α/r_w², 0, 0]), force −d ⊙ q̇."""
         return self.system.damping[self.pin_index]
 
 
 class CraneEvaluator:
-    """M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of the crane in the paper's order, from Pinocchio."""
+    """M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of the crane in crane order, from Pinocchio."""
 
     def __init__(self, crane: CraneModel) -> None:
         self.crane = crane

@@ -23,8 +23,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
+from crane_sim.errors import CraneSimError
 from crane_sim.model.system import ServoSystem
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def joint_kind_and_axis(joint: pin.JointModel) -> tuple[str, np.ndarray]:
+    """('revolute' | 'prismatic', unit axis in the joint frame) of a one-coordinate joint."""
+    name = joint.shortname()
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        axis = np.asarray(joint.extract().axis, dtype=float)
+        return ("revolute" if "Revolute" in name else "prismatic"), axis / np.linalg.norm(axis)
+    if name[:-1] in ("JointModelR", "JointModelP") and name[-1] in _AXES:
+        return ("revolute" if name[-2] == "R" else "prismatic"), np.array(_AXES[name[-1]])
+    raise CraneSimError(f"joint type {name} is not supported by the casadi twin")
+
 
 _LEVER_AXES = ("x", "y", "z")
 _INERTIA_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))

@@ -20,24 +20,14 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import pinocchio as pin
 
-from crane_sim.errors import CraneSimError
-from crane_sim.model.structure import ModelStructure, model_structure, parameter_values
+from crane_sim.model.structure import (
+    ModelStructure,
+    joint_kind_and_axis,
+    model_structure,
+    parameter_values,
+)
 from crane_sim.model.system import ServoSystem
-
-_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
-
-
-def _joint_kind_and_axis(joint: pin.JointModel) -> tuple[str, np.ndarray]:
-    """('revolute' | 'prismatic', unit axis in the joint frame) of a one-coordinate joint."""
-    name = joint.shortname()
-    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        axis = np.asarray(joint.extract().axis, dtype=float)
-        return ("revolute" if "Revolute" in name else "prismatic"), axis / np.linalg.norm(axis)
-    if name[:-1] in ("JointModelR", "JointModelP") and name[-1] in _AXES:
-        return ("revolute" if name[-2] == "R" else "prismatic"), np.array(_AXES[name[-1]])
-    raise CraneSimError(f"joint type {name} is not supported by the casadi twin")
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -121,7 +111,7 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
     gravity = ca.vertcat(*(par(f"gravity_{a}") for a in "xyz"))
     for i in range(1, model.njoints):
         joint = model.joints[i]
-        kind, axis = _joint_kind_and_axis(joint)
+        kind, axis = joint_kind_and_axis(joint)
         parent = model.parents[i]
         placement = model.jointPlacements[i]
         rot = rotations[parent] @ ca.SX(placement.rotation)

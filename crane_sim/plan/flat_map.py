@@ -23,7 +23,8 @@ import casadi as ca
 import numpy as np
 
 from crane_sim.errors import CraneSimError, InfeasibleMotionError
-from crane_sim.model.symbolic import _joint_kind_and_axis, symbolic_dynamics
+from crane_sim.model.structure import joint_kind_and_axis
+from crane_sim.model.symbolic import symbolic_dynamics
 from crane_sim.model.system import ServoSystem
 
 __all__ = ["FlatMap", "FlatMotion"]
@@ -68,7 +69,7 @@ class FlatMap:
                 f"nv = {model.nv}"
             )
         joint = model.joints[self.hoist_joint]
-        kind, _ = _joint_kind_and_axis(joint)
+        kind, _ = joint_kind_and_axis(joint)
         if kind != "prismatic":
             raise CraneSimError(
                 f"the load must be carried by a prismatic hoist joint; "
@@ -182,7 +183,7 @@ class FlatMap:
         if guess is not None and guess.shape == (nv, n):
             q, jac, worst = self._newton(reference, guess)
         if not worst.max() < NEWTON_TOL:
-            rest = np.column_stack([system.rest_guess(reference[0][:, j]) for j in range(n)])
+            rest = system.rest_guess(reference[0])
             q, jac, worst = self._newton(reference, rest)
         if not worst.max() < NEWTON_TOL:
             bad = np.flatnonzero(~(worst < NEWTON_TOL))
@@ -194,7 +195,7 @@ class FlatMap:
                 time=None if times is None else float(times[j]),
             )
         for i in range(1, system.model.njoints):
-            if _joint_kind_and_axis(system.model.joints[i])[0] == "revolute":
+            if joint_kind_and_axis(system.model.joints[i])[0] == "revolute":
                 idx = system.model.joints[i].idx_v
                 q[idx] = np.unwrap(q[idx])
         zeros = np.zeros((nv, n))

@@ -1,0 +1,188 @@
+"""Every mistake in a crane URDF or its input map is one line naming the element, exit 2.
+
+The URDFs are the shipped crane or the user's gantry of ``tests/data`` with one thing broken. The
+file is checked (strict XML, yourdfpy, the tree, the crane's structure) before Pinocchio sees it,
+and urdfdom's own C++ messages never reach the terminal.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import one_error_line
+
+from crane_sim.errors import ScenarioError
+from crane_sim.io.scenario import load_scenario
+from crane_sim.model.urdf import pinocchio_model, read_urdf
+
+REPO = Path(__file__).resolve().parent.parent
+CRANE = (REPO / "models" / "crane.urdf").read_text()
+GANTRY = (REPO / "tests" / "data" / "my_gantry.urdf").read_text()
+GANTRY_INPUTS = (
+    '[crane.inputs]\nF_x = "bridge"\nF_y = "cart"\nM_w = { joint = "hoist", winch_radius = 0.15 }\n'
+)
+
+
+def scenario_error(tmp_path: Path, urdf: str | None, crane: str = "", urdf_path: str = "") -> str:
+    """The one-line error of a scenario whose [crane] holds ``crane`` and the URDF text ``urdf``."""
+    if urdf is not None:
+        (tmp_path / "crane.urdf").write_text(urdf)
+    where = urdf_path or "crane.urdf"
+    path = tmp_path / "case.toml"
+    path.write_text(f'[crane]\nurdf = "{where}"\n{crane}', encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    return message
+
+
+def without_transmissions(text: str) -> str:
+    return text[: text.index("  <transmission")] + "</robot>\n"
+
+
+CASES = {
+    "truncated XML": (CRANE[: CRANE.index('<joint name="s"')], "", "is not well-formed XML"),
+    "not a robot": ("<sdf version='1.6'/>", "", "its root element is 'sdf', not <robot>"),
+    "bad number": (
+        CRANE.replace('<mass value="10.0"/>', '<mass value="ten"/>'),
+        "",
+        "link 'trolley': could not convert string to float: 'ten'",
+    ),
+    "child link missing": (
+        CRANE.replace('<child link="load"/>', '<child link="lode"/>'),
+        "",
+        "joint 'l' names the child link 'lode', which is not in the file; did you mean 'load'?",
+    ),
+    "load link missing": (
+        CRANE,
+        'load_link = "hook"\n',
+        "crane.load_link = 'hook': no link of that name",
+    ),
+    "massless load": (
+        CRANE.replace('<mass value="100.0"/>', '<mass value="0"/>'),
+        "",
+        "the load link 'load' has no mass",
+    ),
+    "load not below": (
+        CRANE.replace('<axis xyz="0 0 -1"/>', '<axis xyz="1 0 0"/>'),
+        "",
+        "the load link 'load' is not below its suspension point at q = 0: the hoist 'l' moves it "
+        "along [1.0, 0.0, 0.0]",
+    ),
+    "missing limit": (
+        CRANE.replace('effort="1e5" velocity="2.0"', 'velocity="2.0"'),
+        "",
+        "joint 'phi' has no effort limit",
+    ),
+    "no limit element": (
+        CRANE.replace('<limit lower="0.5" upper="9.8" effort="1e4" velocity="2.0"/>', "", 1),
+        "",
+        "joint 's' has no lower, upper, effort, velocity limit",
+    ),
+    "continuous slewing": (
+        CRANE.replace('name="phi" type="revolute"', 'name="phi" type="continuous"'),
+        "",
+        "joint 'phi' is continuous; a crane moves on revolute and prismatic joints",
+    ),
+    "swing link with mass": (
+        CRANE.replace(
+            '<link name="rope_swing1"/>',
+            '<link name="rope_swing1"><inertial><mass value="2"/>'
+            '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>',
+        ),
+        "",
+        "the links of the swing joint 'theta1' must be massless",
+    ),
+    "inputs missing": (without_transmissions(CRANE), "", "crane.inputs is missing and"),
+    "input joint missing": (
+        CRANE,
+        '[crane.inputs]\nM_b = "phi"\nF = "ss"\nM_w = "l"\n',
+        "crane.inputs.F = 'ss': no joint of that name",
+    ),
+    "input on a fixed joint": (
+        GANTRY,
+        'load_link = "hook"\n' + GANTRY_INPUTS.replace('"cart"', '"cab_mount"'),
+        "crane.inputs.F_y = 'cab_mount': the joint is fixed",
+    ),
+    "input on a swing joint": (
+        CRANE,
+        '[crane.inputs]\nM_b = "phi"\nF = "theta1"\nM_w = "l"\n',
+        "'theta1' is a swing joint of the rope",
+    ),
+    "carrier left undriven": (
+        CRANE,
+        '[crane.inputs]\nM_b = "phi"\nM_w = "l"\n',
+        "joint 's' is driven by no input",
+    ),
+    "input named like a column": (
+        CRANE,
+        '[crane.inputs]\nM_b = "phi"\nx = "s"\nM_w = "l"\n',
+        "the input column 'x' would clash with a trajectory.csv column",
+    ),
+    "bridge inertia of a gantry": (
+        GANTRY,
+        'load_link = "hook"\nbridge_inertia = 100.0\n' + GANTRY_INPUTS,
+        "crane.bridge_inertia applies to a revolute first carrier joint; 'bridge'",
+    ),
+    "winch key without a winch": (
+        GANTRY,
+        'load_link = "hook"\nwinch_radius = 0.2\n[crane.inputs]\nF_x = "bridge"\n'
+        'F_y = "cart"\nF_l = "hoist"\n',
+        "crane.winch_radius = 0.2 applies to the crane's one winch",
+    ),
+}
+
+
+@pytest.mark.parametrize(("urdf", "crane", "expected"), CASES.values(), ids=CASES.keys())
+def test_a_broken_crane_is_one_line_naming_the_element(tmp_path, urdf, crane, expected) -> None:
+    assert expected in scenario_error(tmp_path, urdf, crane)
+
+
+def test_dev_null_and_a_folder_are_named_for_what_they_are(tmp_path) -> None:
+    assert "crane.urdf: /dev/null is a character device, not a URDF file" in scenario_error(
+        tmp_path, None, urdf_path="/dev/null"
+    )
+    (tmp_path / "folder.urdf").mkdir()
+    assert "folder.urdf is a folder, not a URDF file" in scenario_error(
+        tmp_path, None, urdf_path="folder.urdf"
+    )
+    assert "file not found" in scenario_error(tmp_path, None, urdf_path="nope.urdf")
+
+
+def test_pinocchio_is_silenced_and_named(tmp_path, capfd) -> None:
+    """Were urdfdom to reject a file the checks let through, its C++ stderr would not show."""
+    checked = read_urdf(REPO / "models" / "crane.urdf")
+    xml = (
+        "<robot name='x'><link name='a'/><joint name='j' type='revolute'><parent link='a'/>"
+        "<child link='b'/><limit lower='0' upper='1' effort='1' velocity='1'/></joint></robot>"
+    )  # the child link is missing: urdfdom prints "Failed to build tree" to stderr
+    broken = type(checked)(**{**checked.__dict__, "xml": xml})
+    with pytest.raises(ScenarioError, match=r"crane\.urdf: Pinocchio cannot load .* child link"):
+        pinocchio_model(broken)
+    assert capfd.readouterr().err == ""
+
+
+def test_the_cli_prints_one_line_for_a_malformed_urdf(tmp_path) -> None:
+    (tmp_path / "bad.urdf").write_text(CRANE[: CRANE.index('<joint name="s"')])
+    (tmp_path / "case.toml").write_text('[crane]\nurdf = "bad.urdf"\n')
+    proc = subprocess.run(
+        [sys.executable, "-m", "crane_sim", "validate", str(tmp_path / "case.toml")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2
+    assert "not well-formed XML" in one_error_line(proc.stderr)
+
+
+def test_a_sweep_over_crane_urdf_checks_every_file_before_running(tmp_path) -> None:
+    """The URDF is checked when the scenario is parsed, so a sweep case refuses it up front."""
+    base = load_scenario("maneuver2_line")
+    with pytest.raises(ScenarioError, match=r"crane\.urdf: /etc/passwd is not well-formed XML"):
+        base.with_overrides(**{"crane.urdf": "/etc/passwd"})
+    gantry = base.with_overrides(
+        **{"crane.urdf": str(REPO / "models" / "gantry_crane.urdf"), "crane.load_link": "hook"}
+    )
+    assert gantry.crane.inputs is None and gantry.crane.load_link == "hook"
