@@ -30,7 +30,7 @@ from crane_sim.io.folders import (
     claim_folder,
     staged_folder,
 )
-from crane_sim.io.results import TRAJECTORY_COLUMNS, Results
+from crane_sim.io.results import ROTARY_COORDINATES, ROTARY_INPUTS, TRAJECTORY_COLUMNS, Results
 from crane_sim.studies.sweep import check_sweep_folder
 
 FAST = ["run", "maneuver2_line", "--method", "flat", "--no-rerun", "--no-figures", "-q"]
@@ -111,7 +111,12 @@ def test_a_folder_without_a_manifest_is_refused(tmp_path: Path) -> None:
 
 
 def test_a_file_added_while_the_run_writes_is_not_deleted(earlier: Path) -> None:
-    results = Results(columns={c: [0.0, 1.0] for c in TRAJECTORY_COLUMNS}, summary={})
+    crane = {
+        "coordinates": dict.fromkeys(ROTARY_COORDINATES),
+        "inputs": dict.fromkeys(ROTARY_INPUTS),
+    }
+    columns = {c: [0.0, 1.0] for c in TRAJECTORY_COLUMNS}
+    results = Results(columns=columns, summary={"crane": crane})
 
     def meanwhile(_results: Results, _staging: Path) -> None:
         (earlier / "notes.txt").write_text("written during the run")

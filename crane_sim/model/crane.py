@@ -174,6 +174,24 @@ def _build(
 
 
 @dataclass(frozen=True, eq=False)
+class HangingPose:
+    """The pose holding the load at γ0 with the rope straight down (along −z): a rest guess.
+
+    A module-level callable (not a closure), so a system holding it can be pickled, e.g. to a
+    figure writer's process.
+    """
+
+    kinematics: RopeKinematics
+
+    def __call__(self, gamma: np.ndarray) -> np.ndarray:
+        """q (n,) for γ0 (3,), or (n, N) for (3, N)."""
+        gamma = np.asarray(gamma, dtype=float)
+        down = np.zeros_like(gamma)
+        down[2] = -1.0
+        return self.kinematics.find(np.concatenate([gamma, down]), "rest")
+
+
+@dataclass(frozen=True, eq=False)
 class CraneModel:
     """A crane as a :class:`ServoSystem`, plus the crane-order view of its quantities.
 
@@ -219,12 +237,6 @@ class CraneModel:
         for row, item in enumerate(inputs):  # eq. (2.9): u on the joint, M_w / r_w for a winch
             actuation[row, model.joints[model.getJointId(item.joint)].idx_v] = item.gain
         kinematics = RopeKinematics(model, roles.load_link, roles.hoist, roles.carriers)
-
-        def rest_guess(gamma: np.ndarray) -> np.ndarray:  # the rope straight down (along g)
-            down = np.zeros_like(gamma)
-            down[2] = -1.0
-            return kinematics.find(np.concatenate([gamma, down]), "rest")
-
         system = ServoSystem(
             model=model,
             output_frame=roles.load_link,
@@ -232,7 +244,7 @@ class CraneModel:
             damping=damping,
             independent=tuple(int(pin_index[i]) for i in range(len(roles.carriers))),
             input_names=tuple(i.name for i in inputs),
-            rest_guess_map=rest_guess,
+            rest_guess_map=HangingPose(kinematics),
         )
         return cls(
             params=params, roles=roles, system=system, pin_index=pin_index,
