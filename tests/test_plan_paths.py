@@ -24,6 +24,8 @@ def test_two_waypoints_are_the_line_of_eq_6_1() -> None:
     line = LinePath(start=POINTS[0], target=POINTS[3], profile=profile)
     t = np.linspace(-1.0, 13.0, 701)
     np.testing.assert_allclose(waypoints.reference(t), line.reference(t), atol=1e-12)
+    np.testing.assert_allclose(waypoints.passing_times(), line.passing_times(), atol=1e-12)
+    assert line.passing_times().tolist() == [0.0, 12.0]
 
 
 def test_two_timed_points_are_the_rest_to_rest_polynomial_of_degree_9() -> None:
@@ -49,8 +51,7 @@ def test_two_timed_points_are_the_rest_to_rest_polynomial_of_degree_9() -> None:
     ids=["profile", "timed"],
 )
 def test_waypoint_paths_pass_every_point_at_rest_at_both_ends_with_exact_derivatives(path) -> None:
-    times = path.passing_times() if isinstance(path, WaypointPath) else np.array(path.times)
-    np.testing.assert_allclose(path.reference(times)[0].T, POINTS, atol=1e-9)
+    np.testing.assert_allclose(path.reference(path.passing_times())[0].T, POINTS, atol=1e-9)
     ends = path.reference(np.array([0.0, path.duration]))
     np.testing.assert_allclose(ends[1:], 0.0, atol=1e-12)
     t = np.linspace(0.3, path.duration - 0.3, 57)

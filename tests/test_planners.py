@@ -161,7 +161,8 @@ def test_plan_json_holds_no_infinity(heavy, short_path, profile_plan, tmp_path: 
          r"waypoint 1 \[10.2, 1.0, -3.0\] m is out of reach: .* s = 10.25, outside .*\[0.5, 9.8\]"),
         # every waypoint in reach, the spline through them dips below the hoist's range
         (Limits(), [(5.0, 0.0, -9.7), (5.0, 3.0, -9.79), (4.0, 4.0, -9.0)],
-         r"the path's point \[.*\] m \(at t = .* s as given\) is out of reach: .* l = 9.8"),
+         r"the path's point \[.*\] m \(at t = .* s as given, where the spline through waypoints "
+         r"[01] and [12] swings out: .*\) is out of reach: .* l = 9.8"),
     ],
 )  # fmt: skip
 def test_infeasible_requests_name_the_limit(heavy, limits, points, message) -> None:

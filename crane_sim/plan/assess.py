@@ -39,6 +39,8 @@ class LoadPath(Protocol):
 
     def reference(self, t: np.ndarray | float) -> np.ndarray: ...
 
+    def passing_times(self) -> np.ndarray: ...
+
     def with_duration(self, duration: float) -> Any: ...
 
 
@@ -211,15 +213,24 @@ STATIC_SAMPLES = 2000
 """At most this many points of a path are checked at rest by :func:`check_requestable`."""
 
 
-def _where(t: float, duration: float, point: np.ndarray, index: int, count: int) -> str:
-    """The place a static check failed: a point the user gave, or one of the path between."""
+def _where(path: LoadPath, t: float, point: np.ndarray, index: int) -> str:
+    """The place a static check failed: a point the user gave, or one of the path between them
+    (and then which two points it lies between, where the spline through them swings out)."""
+    passing = path.passing_times()
     if index == 0 or t <= 0.0:
         return f"the start {point.tolist()} m"
-    if index == count - 1 or t >= duration:
+    if index == passing.size - 1 or t >= path.duration:
         return f"the target {point.tolist()} m"
     if math.isnan(t):
         return f"waypoint {index} {point.tolist()} m"
-    return f"the path's point {point.round(4).tolist()} m (at t = {t:.4g} s as given)"
+    where = f"the path's point {point.round(4).tolist()} m (at t = {t:.4g} s as given"
+    if passing.size <= 2:
+        return where + ")"
+    i = int(np.searchsorted(passing, t)) - 1
+    return where + (
+        f", where the spline through waypoints {i} and {i + 1} swings out: give it more time "
+        "there, or more points)"
+    )
 
 
 def check_requestable(
@@ -240,7 +251,7 @@ def check_requestable(
     reference[0] = points
 
     def where(j: int) -> str:
-        return _where(t[j], path.duration, points[:, j], j, len(waypoints))
+        return _where(path, t[j], points[:, j], j)
 
     try:
         rest = flat.solve(reference, np.arange(t.size))

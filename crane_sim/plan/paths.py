@@ -245,6 +245,10 @@ class _RestToRestPath:
         """The points the path is defined by, (2, 3) [m]: start and target."""
         return np.array([self.start, self.target])
 
+    def passing_times(self) -> np.ndarray:
+        """When the load is at the start and at the target: 0 and tau [s]."""
+        return np.array([0.0, self.duration])
+
     def with_duration(self, duration: float) -> _RestToRestPath:
         """The same path in ``duration`` seconds, keeping the profile's tau_0/tau ratio."""
         ratio = self.profile.accel_time / self.profile.duration

@@ -136,6 +136,10 @@ class TimedSpline:
         """The points the path passes, (M, 3) [m]."""
         return np.array(self.points)
 
+    def passing_times(self) -> np.ndarray:
+        """t_i at which the load passes each point: the given times."""
+        return np.array(self.times)
+
     @cached_property
     def _spline(self) -> BSpline:
         return _interpolating_spline(
