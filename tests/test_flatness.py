@@ -9,6 +9,10 @@ from test_model import load_position_eq_2_7
 
 from crane_sim.errors import InfeasibleMotionError
 from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.kernels import ModelKernels
+from crane_sim.io.scenario import Scenario, load_scenario
+from crane_sim.model.crane import CraneModel
+from crane_sim.model.kinematics import RopeKinematics
 from crane_sim.plan.paths import make_path
 
 
@@ -93,3 +97,104 @@ def test_external_force_tilts_the_rope(flat: FlatnessSolver) -> None:
     assert sol.u[1, 0] == pytest.approx(100.0, rel=1e-9)  # the trolley must push the load back
     assert sol.tension[0] == pytest.approx(np.hypot(981, 100), rel=1e-12)
     assert np.abs(sol.unactuated_residual).max() < 1e-9
+
+
+SHIPPED_PATHS = ("maneuver1_cylindrical", "maneuver2_line", "gantry_line")
+"""The shipped cranes and paths (gantry_wind plans gantry_line's path; the others maneuver 1's)."""
+
+
+@pytest.fixture(scope="module", params=SHIPPED_PATHS)
+def shipped(request) -> tuple[FlatnessSolver, Scenario]:
+    scenario = load_scenario(request.param)
+    return FlatnessSolver(CraneModel.from_parameters(scenario.crane)), scenario
+
+
+def _numpy_only(monkeypatch) -> None:
+    """Nothing compiled for the closed form: RopeKinematics alone."""
+    monkeypatch.setattr(ModelKernels, "track", lambda *_: None)
+    monkeypatch.setattr(ModelKernels, "flat_solve", lambda *_: None)
+
+
+def _counting_numpy_tracks(monkeypatch) -> list[int]:
+    calls: list[int] = []
+    numpy_track = RopeKinematics.track
+
+    def track(*args, **kwargs):
+        calls.append(1)
+        return numpy_track(*args, **kwargs)
+
+    monkeypatch.setattr(RopeKinematics, "track", track)
+    return calls
+
+
+@pytest.mark.parametrize("grid", ["uniform", "uneven"])
+def test_compiled_closed_form_equals_numpy(shipped, grid: str, monkeypatch) -> None:
+    """The compiled closed form (csrc/flat_track.c) against RopeKinematics, q to 1e-12.
+
+    On the scenario's grid and on a random uneven one (the Taylor prediction uses each step),
+    with a smooth force on the load (its rates tilt the rope).
+    """
+    solver, scenario = shipped
+    trajectory = scenario.trajectory
+    if grid == "uniform":
+        t = time_grid(scenario.solver.dt, trajectory.duration)
+    else:
+        inner = np.random.default_rng(7).uniform(0.0, trajectory.duration, 600)
+        t = np.sort(np.concatenate([[0.0, trajectory.duration], inner]))
+    reference = trajectory.path().reference(t)
+    force = np.zeros((3, 3, t.size))
+    w = 2 * np.pi / trajectory.duration
+    force[:, 1] = 40.0 * np.array([np.sin(w * t), w * np.cos(w * t), -(w**2) * np.sin(w * t)])
+    numpy_tracks = _counting_numpy_tracks(monkeypatch)
+    compiled = solver.motion(t, reference, force)
+    assert not numpy_tracks, "the compiled track fell back to numpy"
+    _numpy_only(monkeypatch)
+    exact = solver.motion(t, reference, force)
+    assert numpy_tracks
+    for ours, numpy_value, atol in zip(compiled, exact, (1e-12, 1e-11, 1e-10, 0.0), strict=True):
+        np.testing.assert_allclose(ours, numpy_value, rtol=0, atol=atol)
+
+
+def test_out_of_reach_falls_back_to_numpy_and_its_reason(flat: FlatnessSolver, monkeypatch) -> None:
+    """The compiled continuation leaves the joint limits: RopeKinematics decides, and words why."""
+    path = make_path("line", (5, 0, -5), (12, 0, -5), 20, 5)
+    t = time_grid(0.05)
+    numpy_tracks = _counting_numpy_tracks(monkeypatch)
+    with pytest.raises(InfeasibleMotionError) as compiled:
+        flat.motion(t, path.reference(t))
+    assert numpy_tracks
+    _numpy_only(monkeypatch)
+    with pytest.raises(InfeasibleMotionError) as numpy_only:
+        flat.motion(t, path.reference(t))
+    assert str(compiled.value) == str(numpy_only.value)
+    assert compiled.value.time == numpy_only.value.time
+
+
+def test_compiled_closed_form_serves_a_crane_it_was_not_shipped_with() -> None:
+    """The kernels of tests/data's gantry (other joint order and names) against its own formula."""
+    from test_generic import gantry_closed_form, gantry_system
+
+    from crane_sim.inverse.flatness import rope_from_load
+    from crane_sim.inverse.servo import ServoEquations
+
+    system = gantry_system()
+    t = np.arange(1201) * 0.01
+    reference = make_path("line", (1.0, -2.0, -6.0), (8.0, 3.0, -2.5), 12.0, 3.0).reference(t)
+    rope, rope_rate, rope_acc, _ = rope_from_load(
+        np.array([0.0, 0.0, -9.81]), 200.0, reference, np.zeros((3, 3, t.size))
+    )
+    equations = ServoEquations(system)
+    exact = gantry_closed_form(reference)
+    poses = equations.kernels.track(
+        t, np.vstack([reference[0], rope]), np.vstack([reference[1], rope_rate]),
+        np.vstack([reference[2], rope_acc]), exact[:, 0] + 1e-3, equations.parameters,
+    )  # fmt: skip
+    assert poses is not None
+    np.testing.assert_allclose(poses.q, exact, rtol=0, atol=1e-12)
+    # the rates against central differences (O(h²)), away from the profile's joints (γ⁗ jumps)
+    h = 1e-2
+    away = np.all(np.abs(t[1:-1, None] - np.array([0.0, 3.0, 9.0, 12.0])) > 0.02, axis=1)
+    central_dq = (exact[:, 2:] - exact[:, :-2]) / (2 * h)
+    central_ddq = (poses.dq[:, 2:] - poses.dq[:, :-2]) / (2 * h)
+    np.testing.assert_allclose(poses.dq[:, 1:-1][:, away], central_dq[:, away], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(poses.ddq[:, 1:-1][:, away], central_ddq[:, away], rtol=0, atol=1e-3)

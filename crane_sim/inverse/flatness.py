@@ -7,8 +7,11 @@ rope vector from the suspension point down to the load. Hence, from the load pat
 
 and ė, ë follow from γ⃛, γ⁗ (and the force's rates) by differentiating e = −a/‖a‖. The crane's
 pose is the q with load position Φ(q) = γ and rope direction e(q) = e; q̇ and q̈ follow from the
-kinematics by the implicit function theorem (:class:`crane_sim.model.kinematics.RopeKinematics`),
-for any crane of revolute and prismatic joints, rotary or gantry. u follows from the inverse
+kinematics by the implicit function theorem, for any crane of revolute and prismatic joints, rotary
+or gantry: compiled (Newton sample after sample from the Taylor prediction off the one before,
+``csrc/flat_track.c``), and in numpy (:class:`crane_sim.model.kinematics.RopeKinematics`) where
+nothing is compiled or the compiled continuation finds no pose inside the joint limits (numpy then
+finds one from scratch, or names the time and reason there is none). u follows from the inverse
 dynamics (the compiled twin of Pinocchio's RNEA, all samples in one call), whose two unactuated
 (swing) rows must vanish. For the rotary crane this is eq. (2.7) inverted:
 l = γ_z / e_z, trolley p = γ − l e, φ, s its polar coordinates, θ1, θ2 from e in the girder frame.
@@ -17,6 +20,7 @@ l = γ_z / e_z, trolley p = γ − l e, φ, s its polar coordinates, θ1, θ2 fr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -76,6 +80,21 @@ class FlatnessSolver:
     def __init__(self, crane: CraneModel) -> None:
         self.crane = crane
 
+    @cached_property
+    def _equations(self) -> ServoEquations:
+        """The crane's compiled kernels with its π: the flat track and the inverse dynamics."""
+        return ServoEquations(self.crane.system)
+
+    def _newton(
+        self, target: np.ndarray, guess: np.ndarray, max_iter: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """RopeKinematics.solve, compiled where it can be (the starts of RopeKinematics.find)."""
+        equations = self._equations
+        compiled = equations.kernels.flat_solve(target, guess, max_iter, equations.parameters)
+        return (
+            self.crane.kinematics.solve(target, guess, max_iter) if compiled is None else compiled
+        )
+
     def motion(
         self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -92,12 +111,17 @@ class FlatnessSolver:
         )
         check_tension(t, tension)  # e points up where the rope is slack: no pose to look for
         target = np.vstack([reference[0], rope])
+        rates = np.vstack([reference[1], rope_rate])
+        accelerations = np.vstack([reference[2], rope_acc])
         kinematics = crane.kinematics
-        start = kinematics.find(target[:, 0], f"t = {t[0]:.4g} s", float(t[0]))
-        poses = kinematics.track(
-            t, target, np.vstack([reference[1], rope_rate]), np.vstack([reference[2], rope_acc]),
-            start,
-        )  # fmt: skip
+        start = kinematics.find(target[:, 0], f"t = {t[0]:.4g} s", float(t[0]), self._newton)
+        equations = self._equations
+        poses = equations.kernels.track(
+            t, target, rates, accelerations, start, equations.parameters
+        )
+        if poses is None or not kinematics.inside(poses.q).all():
+            # nothing compiled, no pose or one out of reach: numpy finds it or words why
+            poses = kinematics.track(t, target, rates, accelerations, start)
         q, dq, ddq = (crane.to_paper(x) for x in (poses.q, poses.dq, poses.ddq))
         check_motion(crane, t, q, tension)
         return q, dq, ddq, tension
@@ -111,7 +135,7 @@ class FlatnessSolver:
         numeric = crane.system
         q_pin, dq_pin, ddq_pin = crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
         load_force = None if force is None else force[0]
-        tau = ServoEquations(numeric).inverse_dynamics(q_pin, dq_pin, ddq_pin, load_force)
+        tau = self._equations.inverse_dynamics(q_pin, dq_pin, ddq_pin, load_force)
         actuation = numeric.actuation
         u, *_ = np.linalg.lstsq(actuation.T, tau, rcond=None)
         swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]

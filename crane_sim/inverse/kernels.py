@@ -10,9 +10,12 @@ parameters π as an input (:mod:`crane_sim.model.structure`), casadi generates C
 - ``forward_dynamics(q, v, u, f, π) -> v̇ = M⁻¹ (Bᵀu − h − d ⊙ v + Cᵀ f)`` (2.8 with a force f on
   the output point);
 - ``output_motion(q, v, a, π) -> (Φ, C v, C a + Ċ v)``: the output's position, velocity, acceleration;
+- ``flat_pose(q, π) -> (K, J = ∂K/∂q)`` and ``flat_bias(q, v, π) -> J̇ v``: K(q) = [Φ(q); e(q)], the
+  output and the rope direction e = ∂Φ/∂q_hoist (the axis of the joint carrying the output): the
+  map of :class:`~crane_sim.model.kinematics.RopeKinematics`, whose inverse is the closed form;
 
 compiled once per structure with the drivers of ``csrc/`` (the BDF Newton stepper, the rest Newton,
-a map over samples and singular values) and cached (:mod:`crane_sim.inverse.codegen`). Every crane of
+the flat track, a map over samples and singular values) and cached (:mod:`crane_sim.inverse.codegen`). Every crane of
 one structure — whatever its masses, damping or winch — shares that library, and a process builds
 the symbolic expressions only when it has to compile, or when no compiler exists (then casadi's
 virtual machine evaluates the same Functions).
@@ -37,6 +40,8 @@ from crane_sim.inverse.stepper import (
     PythonStepper,
     Stepper,
 )
+from crane_sim.model import kinematics
+from crane_sim.model.kinematics import TrackedPoses
 from crane_sim.model.structure import ModelStructure, model_structure
 from crane_sim.model.system import ServoSystem
 
@@ -44,7 +49,9 @@ if TYPE_CHECKING:
     import casadi as ca
 
 OUTPUT_AXES = ("x", "y", "z")
-KERNEL_SOURCES = (*STEPPER_SOURCES, CSRC / "rest_newton.c", CSRC / "kernel_map.c")
+KERNEL_SOURCES = (
+    *STEPPER_SOURCES, CSRC / "rest_newton.c", CSRC / "kernel_map.c", CSRC / "flat_track.c",
+)  # fmt: skip
 FUNCTION_NAMES = (
     "servo_residual",
     "servo_rest",
@@ -52,9 +59,29 @@ FUNCTION_NAMES = (
     "inverse_dynamics",
     "forward_dynamics",
     "output_motion",
+    "flat_pose",
+    "flat_bias",
 )
-_KERNEL_SYMBOLS = ("servo_bdf_run", "servo_rest_solve", "kernel_map", "singular_values")
+_KERNEL_SYMBOLS = (
+    "servo_bdf_run", "servo_rest_solve", "kernel_map", "singular_values", "flat_track",
+    "flat_solve",
+)  # fmt: skip
 _VOID_P = ctypes.c_void_p
+
+
+class _NewtonSettings(ctypes.Structure):
+    """``newton_settings`` of csrc/flat_track.c: those of :class:`RopeKinematics`'s Newton."""
+
+    _fields_ = (
+        ("tol", ctypes.c_double),
+        ("residual_tol", ctypes.c_double),
+        ("lost_step", ctypes.c_double),
+        ("max_iter", ctypes.c_int),
+    )
+
+    @classmethod
+    def of(cls, max_iter: int) -> _NewtonSettings:
+        return cls(kinematics.NEWTON_TOL, kinematics.RESIDUAL_TOL, kinematics.LOST_STEP, max_iter)
 
 
 class SymbolicKernels:
@@ -96,6 +123,9 @@ class SymbolicKernels:
         rest = ca.substitute(rest, v, ca.SX.zeros(n))
         rest_unknowns = ca.vertcat(q, u)
         dense = ca.densify
+        hoist = system.model.joints[system.model.frames[system.output_frame_id].parentJoint].idx_v
+        pose = ca.vertcat(twin.output_position, jac[:, hoist])
+        pose_jac = ca.jacobian(pose, q)
         self.functions: dict[str, ca.Function] = {
             "servo_residual": ca.Function(
                 "servo_residual", [z, params], [residual, dense(ca.jacobian(residual, z))]
@@ -120,6 +150,8 @@ class SymbolicKernels:
                 "output_motion", [q, v, accel, pi],
                 [twin.output_position, jac @ v, jac @ accel + twin.output_bias_acceleration],
             ),
+            "flat_pose": ca.Function("flat_pose", [q, pi], [pose, dense(pose_jac)]),
+            "flat_bias": ca.Function("flat_bias", [q, v, pi], [ca.jtimes(pose_jac @ v, q, v)]),
         }  # fmt: skip
         self.structure: ModelStructure = twin.structure
 
@@ -172,6 +204,10 @@ class ModelKernels:
             lib.singular_values.restype = ctypes.c_int
             lib.singular_values.argtypes = [ctypes.c_long, ctypes.c_int, ctypes.c_int, _VOID_P,
                                             _VOID_P]  # fmt: skip
+            lib.flat_track.restype = ctypes.c_long
+            lib.flat_track.argtypes = [*([_VOID_P] * 4), ctypes.c_long, *([_VOID_P] * 9)]
+            lib.flat_solve.restype = ctypes.c_long
+            lib.flat_solve.argtypes = [_VOID_P, _VOID_P, ctypes.c_long, *([_VOID_P] * 5)]
             lib.servo_rest_solve.restype = ctypes.c_int
             lib.servo_rest_solve.argtypes = [ctypes.c_int, _VOID_P, _VOID_P, _VOID_P,
                                              ctypes.c_double, ctypes.c_double, ctypes.c_int,
@@ -287,6 +323,61 @@ class ModelKernels:
         solution = np.array(solver(x)).ravel()
         residual = np.abs(np.array(fn(solution, gamma, parameters)[0])).max()
         return solution, float(residual) if np.all(np.isfinite(solution)) else float("inf")
+
+    def flat_solve(
+        self, target: np.ndarray, guess: np.ndarray, max_iter: int, parameters: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`RopeKinematics.solve` compiled: Newton from ``guess`` (n, N) to K(q) = ``target``
+        (6, N), each column on its own; (q, converged mask). None where nothing is compiled, the
+        system has not the 5 coordinates of a load on a rope, or some J is singular (numpy's
+        Newton takes a least-squares step there)."""
+        lib = self.library
+        if lib is None or self.n != 5:
+            return None
+        count = target.shape[1]
+        k = np.ascontiguousarray(target.T, dtype=float)
+        q = np.ascontiguousarray(np.asarray(guess, dtype=float).T)
+        converged = np.zeros(count, dtype=np.intc)
+        parameters = np.ascontiguousarray(parameters, dtype=float)
+        settings = _NewtonSettings.of(max_iter)
+        singular = lib.flat_solve(
+            *self.address("flat_pose"), count, k.ctypes.data, parameters.ctypes.data,
+            ctypes.addressof(settings), q.ctypes.data, converged.ctypes.data,
+        )  # fmt: skip
+        return None if singular >= 0 else (q.T, converged.astype(bool))
+
+    def track(
+        self,
+        t: np.ndarray,
+        target: np.ndarray,
+        rate: np.ndarray,
+        accel: np.ndarray,
+        start: np.ndarray,
+        parameters: np.ndarray,
+    ) -> TrackedPoses | None:
+        """The poses q, q̇, q̈ (n, N) with K(q) = ``target`` at the times ``t``, compiled.
+
+        ``target``, ``rate``, ``accel`` are [γ; e] and their first two time derivatives (6, N);
+        ``start`` is the pose at t_0 (Newton refines it); each later sample starts from the Taylor
+        prediction off the one before (``csrc/flat_track.c``). None where nothing is compiled, the
+        system has not the 5 coordinates of a load on a rope, or Newton fails at some sample.
+        """
+        lib = self.library
+        if lib is None or self.n != 5:
+            return None
+        count = target.shape[1]
+        times = np.ascontiguousarray(t, dtype=float)
+        k, r, a = (np.ascontiguousarray(x.T, dtype=float) for x in (target, rate, accel))
+        q, dq, ddq = np.zeros((count, 5)), np.zeros((count, 5)), np.zeros((count, 5))
+        q[0] = start
+        parameters = np.ascontiguousarray(parameters, dtype=float)
+        settings = _NewtonSettings.of(kinematics.NEWTON_MAX_ITER)
+        failed = lib.flat_track(
+            *self.address("flat_pose"), *self.address("flat_bias"), count, times.ctypes.data,
+            k.ctypes.data, r.ctypes.data, a.ctypes.data, parameters.ctypes.data,
+            ctypes.addressof(settings), q.ctypes.data, dq.ctypes.data, ddq.ctypes.data,
+        )  # fmt: skip
+        return None if failed >= 0 else TrackedPoses(q=q.T, dq=dq.T, ddq=ddq.T)
 
     def stepper(self, parameters: np.ndarray) -> Stepper:
         """The BDF Newton stepper of (5.1) for the model with parameters π."""

@@ -19,6 +19,7 @@ d by a_j × d (revolute); J̇q̇ differentiates these with ȧ_j = ω_{j−1} × 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -44,6 +45,11 @@ RESIDUAL_TOL = 1e-9
 """A solved pose must reproduce γ [m] and e to this (relative to 1 + |γ|)."""
 BLOCK = 512
 """Samples solved together, each from a Taylor prediction off the previous block's last pose."""
+
+
+Newton = Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]]
+"""(target (6, N), guess (n, N), max_iter) -> (q, converged): :meth:`RopeKinematics.solve` or its
+compiled twin."""
 
 
 @dataclass(frozen=True)
@@ -331,7 +337,9 @@ class RopeKinematics:
         out[self._revolute] -= 2.0 * np.pi * turns
         return out
 
-    def find(self, target: np.ndarray, what: str, time: float = 0.0) -> np.ndarray:
+    def find(
+        self, target: np.ndarray, what: str, time: float = 0.0, newton: Newton | None = None
+    ) -> np.ndarray:
         """The pose with K(q) = ``target`` nearest the middle of the joint ranges.
 
         ``target`` is (6,) or (6, N) (then each column on its own, vectorised); returns (n,) or
@@ -341,22 +349,24 @@ class RopeKinematics:
         the ranges wins. Where none is inside the limits, a finer grid of starts is tried. Of many
         targets (a path's samples) only :data:`SEEDS` are solved so, the others from the pose of
         the seed before them (and from scratch where that does not land inside the limits).
+        ``newton`` replaces :meth:`solve` (its compiled twin: the same iterations).
 
         Raises:
             InfeasibleMotionError: no start converges (``what`` names the sample).
         """
         targets = np.asarray(target, dtype=float).reshape(6, -1)
         count = targets.shape[1]
+        solve = newton or self.solve
         if count > SEEDS:  # many targets (a path's samples): seed a few, start the rest from them
             every = -(-count // SEEDS)
-            seeds = self._find_columns(targets[:, ::every])
-            q, ok = self.solve(targets, seeds[:, np.arange(count) // every], START_MAX_ITER)
+            seeds = self._find_columns(targets[:, ::every], solve)
+            q, ok = solve(targets, seeds[:, np.arange(count) // every], START_MAX_ITER)
             q = self._canonical(q)
             again = np.flatnonzero(~(ok & self.inside(q) & np.isfinite(q).all(axis=0)))
             if again.size:
-                q[:, again] = self._find_columns(targets[:, again])
+                q[:, again] = self._find_columns(targets[:, again], solve)
         else:
-            q = self._find_columns(targets)
+            q = self._find_columns(targets, solve)
         lost = np.flatnonzero(~np.isfinite(q).all(axis=0))
         if lost.size:
             missed = targets[:, lost[0]]
@@ -368,19 +378,20 @@ class RopeKinematics:
             )
         return q[:, 0] if np.ndim(target) == 1 else q
 
-    def _find_columns(self, targets: np.ndarray) -> np.ndarray:
+    def _find_columns(self, targets: np.ndarray, solve: Newton) -> np.ndarray:
         """:meth:`find` for each column of ``targets`` (6, M) on its own; NaN where none fits."""
-        q = self._best(targets, self._first_starts)
+        q = self._best(targets, self._first_starts, solve)
         again = np.flatnonzero(~(np.isfinite(q).all(axis=0) & self.inside(q)))
         if again.size:
-            q[:, again] = self._best(targets[:, again], self._starts)
+            q[:, again] = self._best(targets[:, again], self._starts, solve)
         return q
 
-    def _best(self, targets: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """For each column of ``targets`` (6, M), Newton from every start (n, S); the converged
-        pose inside the limits (least outside) nearest the middle of the ranges, NaN if none."""
+    def _best(self, targets: np.ndarray, starts: np.ndarray, solve: Newton) -> np.ndarray:
+        """For each column of ``targets`` (6, M), Newton (``solve``) from every start (n, S); the
+        converged pose inside the limits (least outside) nearest the middle of the ranges, NaN if
+        none."""
         count, tries = targets.shape[1], starts.shape[1]
-        q, ok = self.solve(
+        q, ok = solve(
             np.repeat(targets, tries, axis=1), np.tile(starts, (1, count)), START_MAX_ITER
         )
         q = self._canonical(q)

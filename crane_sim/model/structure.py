@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -125,8 +126,21 @@ def _code_digest() -> bytes:
     return b"".join(hashlib.sha256((here / name).read_bytes()).digest() for name in _SOURCES)
 
 
+_STRUCTURES: weakref.WeakKeyDictionary[ServoSystem, ModelStructure] = weakref.WeakKeyDictionary()
+
+
 def model_structure(system: ServoSystem) -> ModelStructure:
-    """The structure of ``system`` and its parameter names (cheap: no symbolic expression built)."""
+    """The structure of ``system`` and its parameter names (cheap: no symbolic expression built).
+
+    Memoised per system: a system's model must not change once it has been used.
+    """
+    structure = _STRUCTURES.get(system)
+    if structure is None:
+        structure = _STRUCTURES[system] = _structure(system)
+    return structure
+
+
+def _structure(system: ServoSystem) -> ModelStructure:
     names = tuple(name for name, value, always in _named_values(system) if always or value != 0.0)
     digest = hashlib.sha256()
     digest.update(_geometry(system))
