@@ -87,10 +87,11 @@ BOUNDS: dict[str, Bounds] = {
         0.0, 1e6, "N·m·s or N·s/m"
     ),  # as the first carrier turns or slides
     "crane.trolley_damping": Bounds(0.0, 1e6, "N·s/m or N·m·s"),
-    "crane.winch_damping": Bounds(0.0, 1e6, "N·m·s"),
+    "crane.hoist_damping_Ns_per_m": Bounds(
+        0.0, 1e7, "N·s/m"
+    ),  # D_α / r_w² on the rope length (2.1)
     # [crane] derived: what the winch puts on the hoist coordinate l
     "crane.winch_inertia / crane.winch_radius²": Bounds(0.0, 1e7, "kg"),
-    "crane.winch_damping / crane.winch_radius²": Bounds(0.0, 1e7, "N·s/m"),
     # [trajectory]
     "trajectory.start": POSITION,
     "trajectory.target": POSITION,
@@ -110,7 +111,6 @@ BOUNDS: dict[str, Bounds] = {
     # [plant]: the real crane (its overrides of the [crane] values: at the end of this table)
     "plant.initial_offset": Bounds(-1e3, 1e3, "m"),
     "plant.winch_inertia / crane.winch_radius²": Bounds(0.0, 1e7, "kg"),
-    "plant.winch_damping / crane.winch_radius²": Bounds(0.0, 1e7, "N·s/m"),
     "plant.wind.peak": Bounds(0.0, 1e6, "N"),
     "plant.wind.direction": Bounds(),
     "plant.wind.start": TIME,
@@ -263,12 +263,25 @@ def suggest(word: str, candidates: Sequence[str]) -> str:
     return f"; did you mean '{close[0]}'?" if close else ""
 
 
+RENAMED_KEYS: dict[str, str] = {
+    "winch_damping": (
+        "its unit was ambiguous (the paper's D_alpha = 15 'Ns'); give the damping of the rope "
+        "length as {prefix}.hoist_damping_Ns_per_m in N·s/m, D_alpha / r_w² of a winch damped "
+        "D_alpha N·m·s on its angle (15 N·m·s with r_w = 0.1 m is 1500 N·s/m)"
+    ),
+}
+"""Keys that no longer exist, with what to write instead ({prefix}: the table, e.g. plant)."""
+
+
 def check_keys(table: Mapping[str, Any], prefix: str, allowed: Sequence[str]) -> None:
     """Reject keys of ``table`` not in ``allowed``; ``prefix`` names the table (e.g. ``crane``)."""
     for key, value in table.items():
         if key not in allowed:
             where = f"{prefix}.{key}" if prefix else str(key)
             scope = f"[{prefix}]" if prefix else "the top level"
+            if key in RENAMED_KEYS:
+                hint = RENAMED_KEYS[key].format(prefix=prefix)
+                raise ScenarioError(f"{where} (= {show(value)}) is no longer a key: {hint}")
             raise ScenarioError(
                 f"unknown key {where} (= {show(value)}); allowed keys of {scope}: "
                 f"{', '.join(allowed)}{suggest(str(key), allowed)}"

@@ -155,12 +155,20 @@ def test_derived_gains_are_checked(tmp_path: Path, capsys) -> None:
 
 
 def test_the_winch_on_the_hoist_is_checked(tmp_path: Path, capsys) -> None:
-    """J_w / r_w² and D_α / r_w² are what the hoist coordinate l feels; both are bounded."""
+    """J_w / r_w² is what the hoist coordinate l feels, bounded; the damping of l is given on l."""
     line = refused(tmp_path, "[crane]\nwinch_radius = 0.001\nwinch_inertia = 100", capsys)
     assert "crane.winch_inertia / crane.winch_radius² = 1e+08" in line and "<= 1e+07 kg" in line
-    line = refused(tmp_path, "[plant]\nwinch_damping = 1e6", capsys)
-    assert "plant.winch_damping / crane.winch_radius² = 1e+08" in line
-    assert "(from plant.winch_damping = 1e+06, crane.winch_radius = 0.1)" in line
+    line = refused(tmp_path, "[plant]\nhoist_damping_Ns_per_m = 1e8", capsys)
+    assert "plant.hoist_damping_Ns_per_m must be >= 0 and <= 1e+07 N·s/m, got 100000000.0" in line
+
+
+@pytest.mark.parametrize("table", ["crane", "plant"])
+def test_the_ambiguous_winch_damping_key_names_its_successor(
+    tmp_path: Path, table: str, capsys
+) -> None:
+    line = refused(tmp_path, f"[{table}]\nwinch_damping = 15", capsys)
+    assert f"{table}.winch_damping (= 15) is no longer a key" in line
+    assert f"{table}.hoist_damping_Ns_per_m in N·s/m" in line and "1500 N·s/m" in line
 
 
 EDGES = {

@@ -48,7 +48,7 @@ def damped_crane() -> CraneModel:
             winch_inertia=0.4,
             bridge_damping=50.0,
             trolley_damping=20.0,
-            winch_damping=15.0,
+            hoist_damping_Ns_per_m=1500.0,
         )
     )
 

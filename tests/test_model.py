@@ -91,7 +91,7 @@ def test_mass_matrix_at_rest_has_the_paper_inertias(crane: CraneModel) -> None:
 def test_parameter_overrides_change_the_model_not_the_file(crane: CraneModel) -> None:
     params = CraneParameters(
         load_mass=250.0, trolley_mass=20.0, bridge_inertia=900.0, winch_inertia=0.4,
-        winch_radius=0.2, gravity=9.0, trolley_damping=75.0, winch_damping=15.0,
+        winch_radius=0.2, gravity=9.0, trolley_damping=75.0, hoist_damping_Ns_per_m=375.0,
     )  # fmt: skip
     heavy = CraneModel.from_parameters(params)
     mass = heavy.evaluator().mass_matrix(np.array([0.0, 5.0, 4.0, 0.0, 0.0]))

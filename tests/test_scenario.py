@@ -89,7 +89,7 @@ def test_shipped_scenarios_hold_the_paper_data() -> None:
     assert perturbed.closed_loop
     assert perturbed.plant is not None
     assert perturbed.plant.initial_offset == (0.0, 0.0, 0.5)
-    assert perturbed.plant.overrides() == {"trolley_damping": 75.0, "winch_damping": 0.15}
+    assert perturbed.plant.overrides() == {"trolley_damping": 75.0, "hoist_damping_Ns_per_m": 15.0}
     assert perturbed.plant.wind is None
 
     wind = load_scenario(REPO / "scenarios" / "wind_gust.toml")
@@ -324,16 +324,20 @@ def test_to_dict_is_json_and_parses_back() -> None:
 
 
 def test_the_plant_is_the_model_with_its_own_overrides() -> None:
-    crane = CraneParameters(bridge_damping=1.0, trolley_damping=2.0, winch_damping=3.0)
-    plant = PlantSpec(winch_damping=0.0, bridge_damping=7, load_mass=120.0)
-    assert plant.overrides() == {"winch_damping": 0.0, "bridge_damping": 7.0, "load_mass": 120.0}
+    crane = CraneParameters(bridge_damping=1.0, trolley_damping=2.0, hoist_damping_Ns_per_m=3.0)
+    plant = PlantSpec(hoist_damping_Ns_per_m=0.0, bridge_damping=7, load_mass=120.0)
+    assert plant.overrides() == {
+        "hoist_damping_Ns_per_m": 0.0,
+        "bridge_damping": 7.0,
+        "load_mass": 120.0,
+    }
     real = CraneModel.from_parameters(crane, plant.overrides(), "plant")
     np.testing.assert_allclose(real.damping_vector, [7.0, 2.0, 0.0, 0.0, 0.0])
     assert real.load_mass == 120.0
     assert real.values["load_mass"].source == "scenario (plant.load_mass)"
     assert real.values["damping.s"].source == "scenario (crane.trolley_damping)"
     model = CraneModel.from_parameters(crane)
-    np.testing.assert_allclose(model.damping_vector, [1.0, 2.0, 3.0 / 0.01, 0.0, 0.0])
+    np.testing.assert_allclose(model.damping_vector, [1.0, 2.0, 3.0, 0.0, 0.0])  # N·s/m on l
     assert model.load_mass == 100.0
 
 
@@ -369,7 +373,7 @@ def test_not_utf8(tmp_path: Path) -> None:
 def test_unknown_key_lists_allowed_keys_and_suggests(tmp_path: Path) -> None:
     msg = error_of(tmp_path, "[crane]\nload_mas = 50\n")
     assert "crane.load_mas" in msg and "50" in msg
-    assert "trolley_mass" in msg and "winch_damping" in msg  # the allowed keys of [crane]
+    assert "trolley_mass" in msg and "hoist_damping_Ns_per_m" in msg  # the allowed keys of [crane]
     assert "did you mean 'load_mass'" in msg
 
 
@@ -491,15 +495,15 @@ def test_gust_value_errors(tmp_path: Path) -> None:
     assert "plant.wind.peak" in msg and "-3" in msg
 
 
-@pytest.mark.parametrize("key", ["bridge_damping", "trolley_damping", "winch_damping"])
+@pytest.mark.parametrize("key", ["bridge_damping", "trolley_damping", "hoist_damping_Ns_per_m"])
 def test_negative_plant_damping(tmp_path: Path, key: str) -> None:
     msg = error_of(tmp_path, f"[plant]\n{key} = -75\n")
     assert f"plant.{key}" in msg and "-75" in msg and ">= 0" in msg
 
 
 def test_negative_crane_damping(tmp_path: Path) -> None:
-    msg = error_of(tmp_path, "[crane]\nwinch_damping = -1.5\n")
-    assert "crane.winch_damping" in msg and "-1.5" in msg
+    msg = error_of(tmp_path, "[crane]\nhoist_damping_Ns_per_m = -1.5\n")
+    assert "crane.hoist_damping_Ns_per_m" in msg and "-1.5" in msg
 
 
 def test_solver_value_errors(tmp_path: Path) -> None:

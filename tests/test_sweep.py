@@ -96,7 +96,7 @@ def test_cases_are_the_grid_product_in_file_order(tmp_path: Path) -> None:
         alpha = math.sqrt(8 * beta)  # α and γ follow β (the base file leaves them out)
         assert scenario.control.gains == pytest.approx((alpha, beta, alpha * beta / 32), rel=1e-15)
         assert scenario.plant.trolley_damping == damping
-        assert scenario.plant.winch_damping == 15.0  # the rest is the base scenario's
+        assert scenario.plant.hoist_damping_Ns_per_m == 1500.0  # the rest is the base scenario's
         assert scenario.plant.initial_offset == (0.0, 0.0, 0.5)
         assert scenario.trajectory.duration == 12.0
     nested = "[grid]\ncontrol.beta = [10, 30]\nplant.trolley_damping = [0, 75.5]\n"
@@ -154,7 +154,9 @@ def test_same_seed_same_sample_other_seed_other_sample(tmp_path: Path) -> None:
         for a, b in zip(first, other, strict=True)
     )
     # another key added: the values of the others stay (each key has its own stream)
-    extra = SAMPLE + '"plant.winch_damping" = { dist = "uniform", low = 0.0, high = 30.0 }\n'
+    extra = (
+        SAMPLE + '"plant.hoist_damping_Ns_per_m" = { dist = "uniform", low = 0.0, high = 30.0 }\n'
+    )
     more = drawn(extra)
     assert [v["plant.trolley_damping"] for v in more] == [v["plant.trolley_damping"] for v in first]
     # a grid point times the samples: every grid point sees the same samples
@@ -165,10 +167,10 @@ def test_same_seed_same_sample_other_seed_other_sample(tmp_path: Path) -> None:
 
 def test_truncated_normal_stays_inside_its_bounds(tmp_path: Path) -> None:
     body = SAMPLE.replace("count = 5", "count = 400") + (
-        '"plant.winch_damping" = { dist = "normal", mean = 2.0, std = 5.0, low = 0.0 }\n'
+        '"plant.hoist_damping_Ns_per_m" = { dist = "normal", mean = 2.0, std = 5.0, low = 0.0 }\n'
     )
     sweep = load_sweep(sweep_file(tmp_path, body), max_cases=400)
-    values = np.array([c.values["plant.winch_damping"] for c in iter_cases(sweep)])
+    values = np.array([c.values["plant.hoist_damping_Ns_per_m"] for c in iter_cases(sweep)])
     assert values.min() >= 0.0 and values.max() > 8.0  # truncated below, the upper tail kept
     assert values.mean() > 2.0 + 0.5  # the cut lower tail moves the mean up (here ~4.8)
 

@@ -5,11 +5,11 @@ maneuver 1 with the paper's crane data, section 6.2)::
 
     name = "maneuver1"                  # default: the file's stem
     description = "..."                 # default: ""
-    [crane]       # CraneParameters: urdf, load_link, [crane.inputs], load_mass, ..., winch_damping
+    [crane]       # CraneParameters: urdf, load_link, [crane.inputs], load_mass, ..., hoist_damping_Ns_per_m
     [trajectory]  # kind = "line" | "cylindrical", start, target, duration, accel_time
     [solver]      # method = "flat" | "bdf1" ... "bdf5", dt, tol, max_iter
     [control]     # mode = "open_loop" | "hybrid", beta, alpha, gamma
-    [plant]       # initial_offset, the [crane] override keys (load_mass, ..., winch_damping),
+    [plant]       # initial_offset, the [crane] override keys (load_mass, ..., hoist_damping_Ns_per_m),
                   # wind = {kind = "gust" | "table", ...}
 
 Every user mistake raises :class:`~crane_sim.errors.ScenarioError` with one line that names the key
@@ -303,7 +303,7 @@ class PlantSpec(CraneOverrides):
 
     Attributes:
         initial_offset: load start position minus trajectory.start [dx, dy, dz] in m.
-        load_mass ... winch_damping: the real crane's values; None = the control model's.
+        load_mass ... hoist_damping_Ns_per_m: the real crane's values; None = the control model's.
         wind: external force on the load, or None.
     """
 

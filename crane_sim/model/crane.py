@@ -156,19 +156,16 @@ def _build(
             item.winch_inertia
         )
     damping = np.zeros(model.nv)
-    keys = {bridge: "bridge_damping", trolley: "trolley_damping"}
-    winch = roles.winch()
+    keys = {
+        bridge: "bridge_damping",
+        trolley: "trolley_damping",
+        roles.hoist: "hoist_damping_Ns_per_m",
+    }
     for name in roles.coordinates:
-        joint = roles.joint(name)
-        unit = "N m s/rad" if joint.type == "revolute" else "N s/m"
-        if winch is not None and name == winch.joint and "winch_damping" in overrides:
-            d_alpha, table = overrides["winch_damping"]
-            resolved = next(i for i in inputs if i.name == winch.name)
-            value = resolved.reflected(d_alpha)
-            source = f"scenario ({table}.winch_damping = {d_alpha:g} N m s on the winch angle)"
-            values.values[f"damping.{name}"] = PhysicalValue(value, unit, source)
-        else:
-            value = values.pick(f"damping.{name}", keys.get(name), joint.damping, unit, "URDF")
+        unit = "N m s/rad" if roles.joint(name).type == "revolute" else "N s/m"
+        value = values.pick(
+            f"damping.{name}", keys.get(name), roles.joint(name).damping, unit, "URDF"
+        )
         damping[model.joints[joint_id[name]].idx_v] = value
     return model, inputs, damping, values.values
 

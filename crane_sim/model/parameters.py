@@ -49,7 +49,8 @@ OVERRIDES: dict[str, str] = {
     "gravity": "g, acting along -z",
     "bridge_damping": "D_phi, viscous damping of the first carrier joint",
     "trolley_damping": "D_s, viscous damping of the last carrier joint",
-    "winch_damping": "D_alpha on the winch angle, i.e. D_alpha / r_w^2 on the winch's joint (2.1)",
+    "hoist_damping_Ns_per_m": "D_alpha / r_w^2 of (2.1), viscous damping of the rope length (the hoist joint) in "
+    "N s/m, whatever drives it; a winch's D_alpha on its angle [N m s] is r_w^2 times it",
 }
 """Every key a scenario's [crane] and [plant] may override, with its meaning; the allowed range
 of each (``crane.<key>``, ``plant.<key>``) is in :data:`crane_sim.checks.BOUNDS`."""
@@ -166,7 +167,7 @@ class CraneOverrides:
     gravity: float | None = None
     bridge_damping: float | None = None
     trolley_damping: float | None = None
-    winch_damping: float | None = None
+    hoist_damping_Ns_per_m: float | None = None
 
     def check_overrides(self, table: str) -> None:
         """Check every override given (ParameterError naming ``table.key``); store them as floats."""
@@ -186,7 +187,7 @@ class CraneParameters(CraneOverrides):
         urdf: path of the crane URDF (geometry, masses, inertias, damping, limits, inputs).
         load_link: the link whose origin is the output point Φ(q), the point-mass load.
         inputs: the control inputs, or None for the URDF's transmissions.
-        load_mass ... winch_damping: see :data:`OVERRIDES`; None keeps the URDF's value
+        load_mass ... hoist_damping_Ns_per_m: see :data:`OVERRIDES`; None keeps the URDF's value
             (gravity: 9.81 m/s², the paper's).
 
     Construction checks the URDF and the crane it describes (see

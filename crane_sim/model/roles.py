@@ -415,8 +415,8 @@ def check_overrides(
     """Every override of ``table`` must apply to this crane, and what it makes must be in range.
 
     ``model_overrides`` are the [crane] values under a [plant] table's (its winch radius, ...).
-    A massless URDF load needs a load_mass; the winch's J_w / r_w² and D_α / r_w² on its joint
-    are held to their :data:`~crane_sim.checks.BOUNDS`.
+    A massless URDF load needs a load_mass; the winch's J_w / r_w² on its joint is held to its
+    :data:`~crane_sim.checks.BOUNDS`.
     """
     below = dict(model_overrides or {})
     model = roles.model
@@ -434,7 +434,7 @@ def check_overrides(
             f"{bridge.name!r} of {roles.urdf.path.name} is prismatic (set {table}.bridge_mass)"
         )
     winches = [i for i in roles.inputs if i.is_winch]
-    keys = [k for k in ("winch_radius", "winch_inertia", "winch_damping") if k in overrides]
+    keys = [k for k in ("winch_radius", "winch_inertia") if k in overrides]
     for key in keys:
         if len(winches) != 1:
             have = f"several ({', '.join(i.name for i in winches)})" if winches else "none"
@@ -449,14 +449,11 @@ def check_overrides(
 def _check_winch(
     winch: CraneInput, values: Mapping[str, float], own: Mapping[str, float], table: str
 ) -> None:
-    """J_w / r_w² and D_α / r_w², what the winch's joint feels, within their BOUNDS."""
+    """J_w / r_w², what the winch's joint feels, within its BOUNDS."""
     radius = values.get("winch_radius", winch.winch_radius)
     assert radius is not None
     source = f"{table if 'winch_radius' in own else 'crane'}.winch_radius = {radius:g}"
-    for key, default in (("winch_inertia", winch.winch_inertia), ("winch_damping", None)):
-        value = values.get(key, default)
-        if value is None:
-            continue
-        where = table if key in own else "crane"
-        derived(value / radius**2, f"{where}.{key} / crane.winch_radius²",
-                f"{where}.{key} = {value:g}, {source}")  # fmt: skip
+    inertia = values.get("winch_inertia", winch.winch_inertia)
+    where = table if "winch_inertia" in own else "crane"
+    derived(inertia / radius**2, f"{where}.winch_inertia / crane.winch_radius²",
+            f"{where}.winch_inertia = {inertia:g}, {source}")  # fmt: skip

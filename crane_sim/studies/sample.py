@@ -7,7 +7,7 @@
     seed = 7
     "plant.trolley_damping" = { dist = "uniform", low = 0.0, high = 150.0 }
     "plant.initial_offset" = { dist = "normal", mean = [0.0, 0.0, 0.5], std = [0.05, 0.05, 0.1] }
-    "plant.winch_damping" = { dist = "normal", mean = 15.0, std = 5.0, low = 0.0 }
+    "plant.hoist_damping_Ns_per_m" = { dist = "normal", mean = 15.0, std = 5.0, low = 0.0 }
 
 ``uniform`` draws from [low, high); ``normal`` from N(mean, std²), truncated to [low, high] when
 either bound is given (by redrawing the values outside, so the shape inside the bounds is kept).
