@@ -92,7 +92,8 @@ Solve the inverse dynamics of a scenario and write to DIR:
   trajectory.csv  one row per time step: crane coordinates and velocities, inputs M_b [N·m],
                   F [N], M_w [N·m], load position and its reference [m], rope tension [N]
   summary.json    the scenario, solver statistics, wall times, error maxima
-  figures/*.png   plots of the run (skip with --no-figures)
+  figures/*.png   plots of the run (skip with --no-figures; --figure-format svg or pdf for
+                  vector graphics, --titles for a title over each)
   recording.rrd   a Rerun recording for 3D playback (skip with --no-rerun)
 The folder is written all or nothing: a failed run leaves no folder behind, and an earlier run
 folder at DIR is replaced only when the new run succeeded and only if it holds nothing but what
@@ -236,6 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no progress bar and no report: print only the output folder",
     )
+    _figure_options(run)
     run.set_defaults(handler=_cmd_run)
 
     validate = commands.add_parser(
@@ -414,9 +416,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+FIGURE_FORMATS = ("png", "svg", "pdf")  # crane_sim.io.plots.FIGURE_FORMATS, without matplotlib
+
+
 def _figure_options(parser: argparse.ArgumentParser) -> None:
     """--figure-format and --titles, for every command that draws figures."""
-    from crane_sim.io.compare import FIGURE_FORMATS
 
     parser.add_argument(
         "--figure-format",
@@ -777,6 +781,7 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
 def _cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
     from crane_sim.io.compare import CompareError, Run, write_comparison
     from crane_sim.io.folders import staged_folder
+    from crane_sim.io.plots import FigureOptions
     from crane_sim.io.run_folder import read_run
     from crane_sim.io.scenario import Scenario, load_scenario, resolve_scenario
     from crane_sim.runner import StoppedRunError, run
@@ -804,6 +809,7 @@ def _cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
     labels = args.label or [name if names.count(name) == 1 else spec for spec, name, _ in loaded]
     default = "compare_" + "_".join(_folder_name(name) for name in names)
     folder = args.out if args.out is not None else Path("runs") / default[:120]
+    options = FigureOptions(titles=args.titles, file_format=args.figure_format)
     with claim_folder(folder):
         check_output_folder(folder, "compare")  # before running anything
         runs = []
@@ -818,9 +824,7 @@ def _cmd_compare(args: argparse.Namespace, out: TextIO) -> int:
                 print(f"{spec}: {exc}; drawn up to t = {results.t[-1]:.4g} s", file=out)
             runs.append(Run(label, results))
         with staged_folder(folder, "compare") as staging:
-            written = write_comparison(
-                runs, staging, titles=args.titles, figure_format=args.figure_format
-            )
+            written = write_comparison(runs, staging, options)
     for path in written:
         print(Path(folder) / path.relative_to(path.parents[1]), file=out)
     return EXIT_OK
@@ -868,7 +872,10 @@ def _start_writers(
             if writer is not None:
                 writer.cancel()
             continue
-        writers.append((name, writer or ForkedWriter(module, function, **kwargs)))
+        writer = writer or ForkedWriter(module, function, **kwargs)
+        if name == "figures":
+            writer.configure(titles=args.titles, file_format=args.figure_format)
+        writers.append((name, writer))
     for writer in early.values():
         writer.cancel()
     return writers

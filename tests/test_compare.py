@@ -11,7 +11,6 @@ import pytest
 from conftest import one_error_line
 
 from crane_sim.cli import main
-from crane_sim.io.compare import crane_names
 from crane_sim.io.folders import MANIFEST
 from crane_sim.io.run_folder import read_run
 
@@ -29,7 +28,8 @@ def maneuver2_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_a_run_folder_reads_back_as_written(maneuver2_folder: Path) -> None:
     results = read_run(maneuver2_folder)
     assert results.summary["scenario"]["name"] == "maneuver2_line"
-    assert crane_names(results) == (("phi", "s", "l", "theta1", "theta2"), ("M_b", "F", "M_w"))
+    assert results.coordinate_names == ("phi", "s", "l", "theta1", "theta2")
+    assert results.input_names == ("M_b", "F", "M_w")
     assert results.t.size == 2001 and results.t[-1] == 20.0
     assert results["l"][[0, -1]] == pytest.approx([5.0, 2.0], abs=1e-12)  # full precision
     assert np.degrees(results["phi"][-1]) == pytest.approx(135.0, abs=1e-9)
@@ -67,6 +67,11 @@ def test_compare_overlays_a_scenario_and_a_run_folder(
         (["{m2}", "{m2}"], r"different labels; repeated: .*m2 \(give each run one with --label\)"),
         (["{m2}", "{m2}", "--label", "a"], r"--label given 1 times for 2 runs"),
         (["{m2}", "{broken}"], r"broken/trajectory.csv: .*columns under a header"),
+        (
+            ["{m2}", "gantry_line"],
+            r"gantry_line has the coordinates \(.*\) but maneuver2_line has "
+            r"\(phi, s, l, theta1, theta2\): only runs of cranes with the same",
+        ),
     ],
 )
 def test_compare_refuses_bad_runs_in_one_line(

@@ -254,3 +254,47 @@ def test_wind_force_is_the_scenario_gust_at_the_samples(
     paths = plots.write_figures(windy, tmp_path)
     assert "fig8_wind.png" in [p.name for p in paths]
     check_png(tmp_path / "figures" / "fig8_wind.png")
+
+
+def test_figures_have_no_title_unless_asked_and_can_be_vector(
+    results: Results, tmp_path: Path
+) -> None:
+    plain = plots.write_figures(results, tmp_path / "plain", file_format="svg")
+    assert {p.suffix for p in plain} == {".svg"}
+    motion = (tmp_path / "plain" / "figures" / "fig5_motion.svg").read_text()
+    assert "Fig. 5" not in motion and "maneuver1_cylindrical" not in motion
+    titled = plots.write_figures(results, tmp_path / "titled", titles=True, file_format="pdf")
+    assert {p.suffix for p in titled} == {".pdf"}
+    assert titled[0].read_bytes()[:5] == b"%PDF-"
+    with pytest.raises(
+        crane_sim.errors.ScenarioError, match="figure format = 'jpeg' is not allowed"
+    ):
+        plots.FigureOptions(file_format="jpeg")
+
+
+def test_a_limit_is_drawn_where_it_matters() -> None:
+    """Fig. 5 regression: the URDF's 100 kN·m default squashed a 300 N·m torque to a flat line."""
+    panel = plots.Panel("M_b [N·m]", (plots.Curve(np.array([-120.0, 300.0])),))
+    far = {"limit": 1e5, "source": "urdf"}
+    assert plots._with_limit(panel, far, 1.0).levels == ()
+    near = {"limit": 400.0, "source": "urdf"}  # within LIMIT_VIEW = 1.5 of the 300 N·m peak
+    assert plots._with_limit(panel, near, 1.0).levels == (400.0, -400.0)
+    given = {"limit": 1e5, "source": "scenario"}  # asked for: drawn however far
+    assert plots._with_limit(panel, given, 1.0).levels == (1e5, -1e5)
+    assert plots._with_limit(panel, None, 1.0) is panel
+
+
+def test_a_gain_study_marks_the_run_that_stops(closed_loop: Results, tmp_path: Path) -> None:
+    from crane_sim.runner import StoppedRunError
+
+    literal = crane_sim.load_scenario("perturbed_offset_damping_literal")
+    with pytest.raises(StoppedRunError) as stop:
+        run(literal.with_overrides(**{"control.beta": 3000.0}))
+    stopped = stop.value.results
+    assert plots._stopped(stopped) and not plots._stopped(closed_loop)
+    cases = [("β = 10", closed_loop), ("β = 3000", stopped)]
+    path = plots.write_gain_study(
+        cases, tmp_path, "study", options=plots.FigureOptions(file_format="svg")
+    )
+    text = path.read_text()
+    assert path.name == "study.svg" and "run stops (unstable)" in text and "β = 3000" in text

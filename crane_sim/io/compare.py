@@ -20,28 +20,28 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from crane_sim.errors import ScenarioError
 from crane_sim.io.plots import (
-    _QUANTITIES,
+    DEFAULT_OPTIONS,
     FIGURES_DIR,
     Curve,
+    FigureOptions,
     Panel,
-    _fixed_layout,
+    _finish_paths,
+    _paths_axes,
+    _quantity,
     _save,
     _style,
     _time_figure,
 )
 from crane_sim.io.results import Results
 
-__all__ = ["CompareError", "Run", "crane_names", "write_comparison"]
-
-FIGURE_FORMATS = ("png", "svg", "pdf")
+__all__ = ["CompareError", "Run", "write_comparison"]
 
 
 class CompareError(ScenarioError):
-    """The runs cannot be overlaid (missing folder, unreadable files, different cranes)."""
+    """The runs cannot be overlaid (too few, labels repeated, different cranes)."""
 
 
 @dataclass(frozen=True)
@@ -52,22 +52,16 @@ class Run:
     results: Results
 
 
-def crane_names(results: Results) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(coordinates, inputs) of a run, read from its CSV's layout: t, the coordinates, their rates
-    d<name>, the inputs, then the load columns from x on."""
-    names = list(results.columns)
-    coordinates = tuple(c for c in names[1:] if f"d{c}" in results.columns)
-    end = names.index("x")
-    start = names.index(f"d{coordinates[-1]}") + 1
-    return coordinates, tuple(names[start:end])
+def _crane_names(results: Results) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    return results.coordinate_names, results.input_names
 
 
 def _check_same_crane(runs: Sequence[Run]) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """The coordinates and inputs every run shares; CompareError naming the first that differs."""
     first = runs[0]
-    names = crane_names(first.results)
+    names = _crane_names(first.results)
     for run in runs[1:]:
-        other = crane_names(run.results)
+        other = _crane_names(run.results)
         for what, mine, theirs in zip(("coordinates", "inputs"), names, other, strict=True):
             if mine != theirs:
                 raise CompareError(
@@ -78,70 +72,56 @@ def _check_same_crane(runs: Sequence[Run]) -> tuple[tuple[str, ...], tuple[str, 
     return names
 
 
-def _label(name: str) -> tuple[str, float]:
-    """(axis label with unit, factor from SI) of a column; an unknown name is shown as it is."""
-    return _QUANTITIES.get(name, (name, 1.0))
-
-
 def _motion_figure(runs: Sequence[Run], names: Sequence[str], path: Path, title: str) -> Path:
     """Fig. 5's layout: a panel per coordinate and input, one curve per run, two columns."""
     panels = []
     for name in names:
-        label, factor = _label(name)
+        label, factor = _quantity(runs[0].results, name)
         curves = tuple(Curve(r.results[name] * factor, r.label, t=r.results.t) for r in runs)
         panels.append(Panel(label, curves))
-    return _time_figure(runs[0].results.t, panels, title, path, ncols=2, shared_legend=True)
+    return _time_figure(runs[0].results.t, panels, title, path, ncols=2)
 
 
 def _paths_figure(runs: Sequence[Run], path: Path, title: str) -> Path:
     """Fig. 4's layout: the reference load paths of every run (and the actual ones of closed
-    loops, dashed), top view and 3D view, start and target of each marked."""
-    fig = Figure(figsize=(12.5, 5.8))
-    margins = {"left": 0.75, "right": 0.8, "bottom": 0.5, "top": 0.3}  # the 3D z label: right
-    _fixed_layout(fig, 1, 2, 1 if title else 0, margins, {"row": 0.0, "col": 0.9})
-    top = fig.add_subplot(1, 2, 1)
-    view = fig.add_subplot(1, 2, 2, projection="3d")
-    colors = [f"C{k % 10}" for k in range(len(runs))]
-    for run, color in zip(runs, colors, strict=True):
+    loops, dashed), top view and 3D view, start (circle) and target (square) of each marked."""
+    fig, top, view, top_in = _paths_axes(bool(title))
+    for k, run in enumerate(runs):
+        color = f"C{k % 10}"
         res = run.results
         ref = np.vstack([res["x_ref"], res["y_ref"], res["z_ref"]])
         top.plot(*ref[:2], color=color, linewidth=2.0, label=run.label)
-        view.plot(*ref, color=color, linewidth=2.0, label=run.label)
+        view.plot(*ref, color=color, linewidth=2.0)
         if "ex" in res.columns:
             actual = np.vstack([res["x"], res["y"], res["z"]])
             style = {"color": color, "linewidth": 1.0, "linestyle": "--"}
             top.plot(*actual[:2], label=f"{run.label}, actual", **style)
             view.plot(*actual, **style)
-        for k, marker in ((0, "o"), (-1, "s")):
-            top.plot(*ref[:2, k], marker, color=color, markersize=6)
-            view.plot(*ref[:, k], marker, color=color, markersize=6)
+        for j, marker in ((0, "o"), (-1, "s")):
+            top.plot(*ref[:2, j], marker, color=color, markersize=6)
+            view.plot(*ref[:, j], marker, color=color, markersize=6)
     top.plot([], [], "ko", markersize=6, label="start")
     top.plot([], [], "ks", markersize=6, label="target")
     top.set_aspect("equal", adjustable="datalim")
     _style(top, "x [m]", "y [m]", "top view")
-    view.set_zlabel("z [m]")
-    view.set_aspect("equal")
-    _style(view, "x [m]", "y [m]", "3D view")
-    if view.get_legend() is not None:
-        view.get_legend().remove()  # one legend, in the top view
+    _finish_paths(fig, top, view, top_in)
     if title:
         fig.suptitle(title)
     return _save(fig, path)
 
 
 def write_comparison(
-    runs: Sequence[Run], folder: str | Path, *, titles: bool = False, figure_format: str = "png"
+    runs: Sequence[Run], folder: str | Path, options: FigureOptions = DEFAULT_OPTIONS
 ) -> list[Path]:
     """Overlay ``runs`` in the layout of Figs. 4 and 5; write the figures, return their paths.
 
     Args:
         runs: two or more runs of cranes with the same coordinates and inputs; labels unique.
         folder: the figures go to ``folder / "figures"`` (created).
-        titles: give each figure a title naming what it shows (default: none, for a paper).
-        figure_format: "png", "svg" or "pdf".
+        options: titles (none by default) and file format.
 
     Raises:
-        CompareError: fewer than two runs, labels not unique, different cranes, unknown format.
+        CompareError: fewer than two runs, labels not unique, different cranes.
     """
     if len(runs) < 2:
         raise CompareError(f"compare needs two runs or more, got {len(runs)}")
@@ -152,10 +132,6 @@ def write_comparison(
             f"runs to compare need different labels; repeated: {', '.join(repeated)} "
             "(give each run one with --label)"
         )
-    if figure_format not in FIGURE_FORMATS:
-        raise CompareError(
-            f"figure format must be one of {', '.join(FIGURE_FORMATS)}, got {figure_format!r}"
-        )
     coordinates, inputs = _check_same_crane(runs)
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
@@ -163,13 +139,13 @@ def write_comparison(
     return [
         _paths_figure(
             runs,
-            out / f"compare_paths.{figure_format}",
-            f"Reference load paths: {names}" if titles else "",
+            options.path(out, "compare_paths"),
+            options.title(f"Reference load paths: {names}"),
         ),
         _motion_figure(
             runs,
             (*coordinates, *inputs),
-            out / f"compare_motion.{figure_format}",
-            f"Crane motion and control: {names}" if titles else "",
+            options.path(out, "compare_motion"),
+            options.title(f"Crane motion and control: {names}"),
         ),
     ]

@@ -48,8 +48,8 @@ def _child(module: str, function: str, kwargs: dict[str, Any], inbox: int, outbo
         data = _read_all(inbox)
         if not data:  # the parent gave up (bad input, failed solve, Ctrl-C): nothing to write
             return
-        results, folder = pickle.loads(data)
-        _write_all(outbox, _DONE + pickle.dumps(writer(results, folder, **kwargs)))
+        results, folder, late = pickle.loads(data)
+        _write_all(outbox, _DONE + pickle.dumps(writer(results, folder, **kwargs, **late)))
     except BaseException as exc:  # every failure goes back to the parent, as itself if it can
         try:
             payload = pickle.dumps(exc)
@@ -63,10 +63,12 @@ def _child(module: str, function: str, kwargs: dict[str, Any], inbox: int, outbo
 
 
 class ForkedWriter:
-    """``module.function(results, folder, **kwargs)`` run in a child process forked now."""
+    """``module.function(results, folder, **kwargs)`` run in a child process forked now; keyword
+    arguments known only later (a command line parsed after the fork) come with :meth:`configure`."""
 
     def __init__(self, module: str, function: str, **kwargs: Any) -> None:
         self.module, self.function, self.kwargs = module, function, kwargs
+        self.late: dict[str, Any] = {}
         self._pid: int | None = None
         self._payload: tuple[Any, Path] | None = None
         if not hasattr(os, "fork"):
@@ -100,6 +102,10 @@ class ForkedWriter:
         if self._pid is not None and self._status_byte() == _FAILED:
             self.wait()
 
+    def configure(self, **kwargs: Any) -> None:
+        """More keyword arguments for the writer, sent with the results (before :meth:`send`)."""
+        self.late.update(kwargs)
+
     def send(self, results: Any, folder: Path) -> None:
         """Give the child what to write; returns at once (without fork: remembered for wait)."""
         if self._pid is None:
@@ -109,7 +115,7 @@ class ForkedWriter:
             return
         if self._status_byte() == _READY:
             with contextlib.suppress(BrokenPipeError):
-                _write_all(self._inbox, pickle.dumps((results, folder)))
+                _write_all(self._inbox, pickle.dumps((results, folder, self.late)))
         self._close_inbox()
 
     def wait(self) -> Any:
@@ -118,7 +124,7 @@ class ForkedWriter:
             if self._payload is None:
                 return None
             writer = getattr(importlib.import_module(self.module), self.function)
-            return writer(*self._payload, **self.kwargs)
+            return writer(*self._payload, **self.kwargs, **self.late)
         status = self._status_byte()
         if status == _READY:
             status = os.read(self._outbox, 1) or _FAILED

@@ -1,6 +1,8 @@
-"""Figures of a run as PNG files (the paper's Figs. 3-7 and 10), drawn headless with matplotlib.
+"""Figures of a run (the paper's Figs. 3-10), drawn headless with matplotlib, ready for a paper.
 
-``write_figures(results, folder)`` writes into ``folder / "figures"``:
+``write_figures(results, folder, options=FigureOptions())`` writes into ``folder / "figures"``
+(PNG by default; ``FigureOptions(file_format="svg" | "pdf")`` for vector graphics; no title over a
+figure unless ``FigureOptions(titles=True)``: a paper's caption says what a figure shows):
 
 * ``fig3_profile.png``: the rest-to-rest reference function s(t) of eq. (6.2) and its four time
   derivatives, one panel each, with the phase joints t = τ0 and t = τ − τ0 marked;
@@ -15,7 +17,12 @@
 * runs whose plant has wind: ``fig8_wind.png``, the force on the load over time (Fig. 8).
 
 ``write_gain_study(cases, folder, name)`` overlays the load errors of several closed-loop runs
-(the paper's Figs. 7 and 10) in ``folder / "figures" / f"{name}.png"``.
+(the paper's Figs. 7 and 10) in ``folder / "figures" / f"{name}.png"``; a run that had to stop
+(unstable gains) is drawn thicker and marked with an X where it stops.
+
+Legends sit above the panels, outside the data (one per figure). A limit is drawn as a dashed
+line where the scenario gave it or where it lies within :data:`LIMIT_VIEW` times the data's peak;
+a far-away default of the URDF (100 kN·m against a 300 N·m torque) would squash the data flat.
 
 Every figure is a :class:`matplotlib.figure.Figure` rendered by its own Agg canvas; pyplot is never
 imported, so no display is needed and the backend of an interactive session is left alone.
@@ -24,7 +31,7 @@ imported, so no display is needed and the backend of an interactive session is l
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -32,12 +39,21 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from crane_sim.checks import choice
 from crane_sim.io.forked import ForkedWriter
 from crane_sim.io.results import ERROR_COLUMNS, Results, closed_loop_columns
 from crane_sim.io.wind_series import wind_force
 from crane_sim.plan.paths import RestToRestProfile
 
-__all__ = ["ERROR_COLUMNS", "FIGURES_DIR", "limits_figure", "write_figures", "write_gain_study"]
+__all__ = [
+    "ERROR_COLUMNS",
+    "FIGURES_DIR",
+    "FIGURE_FORMATS",
+    "FigureOptions",
+    "limits_figure",
+    "write_figures",
+    "write_gain_study",
+]
 
 FIGURES_DIR = "figures"
 """Sub-folder of the output folder that receives the PNGs (DESIGN.md: ``DIR/figures/*.png``)."""
@@ -49,7 +65,12 @@ MARGIN_IN = {"left": 1.05, "right": 0.3, "bottom": 0.5, "top": 0.2}
 GAP_IN = {"row": 0.6, "col": 1.2}
 """Space between panels [inch]: the x labels of a row, the y labels of a column."""
 TITLE_LINE_IN = 0.27
-"""Height of one line of a figure title [inch]."""
+"""Height of one line of a figure title or of the legend above the panels [inch]."""
+LEGEND_ENTRY_IN = 2.7
+"""Width [inch] of one legend entry: a figure's legend has as many columns as fit its width."""
+LIMIT_VIEW = 1.5
+"""A limit the scenario did not give is drawn only within this many times the data's peak."""
+FIGURE_FORMATS = ("png", "svg", "pdf")
 PNG_COMPRESSION = 1
 MM_PER_M = 1000.0
 
@@ -85,45 +106,92 @@ _PROFILE_LABELS = (
 
 
 @dataclass(frozen=True)
+class FigureOptions:
+    """How figures are written.
+
+    Attributes:
+        titles: a title over each figure saying what it shows ("Fig. 5: crane motion ..."); off
+            by default, as for a figure in a paper, whose caption says it.
+        file_format: "png" (150 dpi), "svg" or "pdf" (vector graphics).
+    """
+
+    titles: bool = False
+    file_format: str = "png"
+
+    def __post_init__(self) -> None:
+        choice(self.file_format, "figure format", FIGURE_FORMATS)
+
+    def path(self, folder: Path, stem: str) -> Path:
+        """``folder / "<stem>.<format>"``."""
+        return Path(folder) / f"{stem}.{self.file_format}"
+
+    def title(self, text: str) -> str:
+        """``text`` if titles are on, else no title."""
+        return text if self.titles else ""
+
+
+DEFAULT_OPTIONS = FigureOptions()
+
+
+@dataclass(frozen=True)
 class Curve:
-    """One line of a panel: values, legend label, matplotlib style, own times (else the figure's)."""
+    """One line of a panel: values, legend label, matplotlib style, own times (else the figure's);
+    ``stops``: the run stopped early (unstable), marked with an X at its last sample."""
 
     values: np.ndarray
     label: str | None = None
     style: Mapping[str, Any] = field(default_factory=dict)
     t: np.ndarray | None = None
+    stops: bool = False
 
 
 @dataclass(frozen=True)
 class Panel:
-    """One axes of a time-series figure: y label (with unit), its curves, limit levels (dashed)."""
+    """One axes of a time-series figure: y label (with unit), its curves, limit levels (dashed)
+    and a note above its top right corner (e.g. a limit's use)."""
 
     ylabel: str
     curves: tuple[Curve, ...]
     levels: tuple[float, ...] = ()
+    note: str = ""
 
 
-def _style(
-    ax: Any, xlabel: str, ylabel: str, title: str | None = None, legend: bool = True
-) -> None:
-    """Common axis styling: labels with units, light grid, legend when lines are labelled."""
+def _style(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
+    """Common axis styling: labels with units, light grid (legends: :func:`_figure_legend`)."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.35, linewidth=0.6)
-    if legend and any(not h.get_label().startswith("_") for h in ax.get_legend_handles_labels()[0]):
-        ax.legend(fontsize="small", loc="best")
 
 
-def _figure_legend(fig: Figure, ax: Any, top_in: float) -> None:
-    """One legend of ``ax``'s labelled lines for the whole figure, in a row above the panels
+def _legend_entries(axes: Iterable[Any]) -> dict[str, Any]:
+    """label -> handle of every labelled line of ``axes``, the first of each label."""
+    entries: dict[str, Any] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    return entries
+
+
+def _legend_columns(width_in: float) -> int:
+    return max(1, int(width_in // LEGEND_ENTRY_IN))
+
+
+def _legend_rows(count: int, width_in: float) -> int:
+    return -(-count // _legend_columns(width_in))
+
+
+def _figure_legend(fig: Figure, entries: Mapping[str, Any], top_in: float) -> None:
+    """One legend for the whole figure, rows of as many entries as fit its width above the panels
     (``top_in`` inches below the figure's top edge), outside every panel's data."""
-    handles, labels = ax.get_legend_handles_labels()
-    height = fig.get_size_inches()[1]
+    if not entries:
+        return
+    width, height = fig.get_size_inches()
     fig.legend(
-        handles, labels, loc="upper center", ncols=min(len(labels), 4), fontsize="small",
-        frameon=False, bbox_to_anchor=(0.5, 1.0 - top_in / height),
+        list(entries.values()), list(entries), loc="upper center", fontsize="small",
+        ncols=min(len(entries), _legend_columns(width)), frameon=False,
+        bbox_to_anchor=(0.5, 1.0 - top_in / height),
     )  # fmt: skip
 
 
@@ -160,6 +228,28 @@ def _fixed_layout(
     )  # fmt: skip
 
 
+def _stop_marker(ax: Any, t: np.ndarray, values: np.ndarray, color: Any) -> None:
+    """An X at the last finite sample of a run that stopped, kept inside the panel's y range."""
+    finite = np.flatnonzero(np.isfinite(values))
+    if not finite.size:
+        return
+    low, high = ax.get_ylim()
+    y = float(np.clip(values[finite[-1]], low, high))
+    ax.plot(t[finite[-1]], y, marker="X", markersize=11, color=color, markeredgecolor="black",
+            linestyle="none", zorder=5)  # fmt: skip
+
+
+def _fit_to_running(ax: Any, panel: Panel, times: Sequence[np.ndarray]) -> None:
+    """y range of the runs that did not stop (a diverging one would squash them), with a margin."""
+    kept = [c.values[np.isfinite(c.values)] for c in panel.curves if not c.stops]
+    kept = [v for v in kept if v.size]
+    if not kept or len(kept) == len(panel.curves):
+        return
+    low, high = min(v.min() for v in kept), max(v.max() for v in kept)
+    pad = 0.08 * (high - low) or 1.0
+    ax.set_ylim(low - pad, high + pad)
+
+
 def _time_figure(
     t: np.ndarray,
     panels: Sequence[Panel],
@@ -168,32 +258,53 @@ def _time_figure(
     *,
     ncols: int = 1,
     marks: Iterable[float] = (),
-    shared_legend: bool = False,
 ) -> Path:
-    """Grid of time-series panels (row-major), vertical dotted lines at the times in ``marks``;
-    ``shared_legend``: one legend (of the first panel's curves) above the panels, none in them."""
+    """Grid of time-series panels (row-major), vertical dotted lines at the times in ``marks``,
+    one legend above the panels (every label once), the title (if any) above it."""
     nrows = -(-len(panels) // ncols)
-    fig = Figure(figsize=(PANEL_SIZE[0] * ncols, PANEL_SIZE[1] * nrows + 0.6))
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
+    labels = {c.label for p in panels for c in p.curves if c.label}
+    labels |= {"limit"} if any(p.levels for p in panels) else set()
+    stops = any(c.stops for p in panels for c in p.curves)
+    legend_rows = _legend_rows(len(labels) + int(stops), PANEL_SIZE[0] * ncols)
     title_lines = title.count("\n") + 1 if title else 0
-    _fixed_layout(fig, nrows, ncols, title_lines + int(shared_legend))
+    legend_rows += int(any(p.note for p in panels))  # the notes sit above their panels
+    fig = Figure(
+        figsize=(
+            PANEL_SIZE[0] * ncols,
+            PANEL_SIZE[1] * nrows + 0.3 + TITLE_LINE_IN * (title_lines + legend_rows),
+        )
+    )
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False).ravel())
+    _fixed_layout(fig, nrows, ncols, title_lines + legend_rows)
     marks = tuple(marks)
     for ax, panel in zip(axes, panels, strict=False):
         for mark in marks:
             ax.axvline(mark, **_PHASE_STYLE)
         times = [t if c.t is None else c.t for c in panel.curves]
-        for curve, ct in zip(panel.curves, times, strict=True):
-            ax.plot(ct, curve.values, label=curve.label, **curve.style)
+        lines = [
+            ax.plot(ct, curve.values, label=curve.label, **curve.style)[0]
+            for curve, ct in zip(panel.curves, times, strict=True)
+        ]
         for k, level in enumerate(panel.levels):
             ax.axhline(level, label="limit" if k == 0 else None, **_LIMIT_STYLE)
         ax.set_xlim(min(ct[0] for ct in times), max(ct[-1] for ct in times))
-        _style(ax, _TIME_LABEL, panel.ylabel, legend=not shared_legend)
+        _fit_to_running(ax, panel, times)
+        for curve, ct, line in zip(panel.curves, times, lines, strict=True):
+            if curve.stops:
+                _stop_marker(ax, ct, np.asarray(curve.values, dtype=float), line.get_color())
+        if panel.note:
+            ax.set_title(panel.note, loc="right", fontsize="small")
+        _style(ax, _TIME_LABEL, panel.ylabel)
     for ax in axes[len(panels) :]:
         ax.set_visible(False)
     if title:
-        fig.suptitle(title)
-    if shared_legend:
-        _figure_legend(fig, axes[0], MARGIN_IN["top"] + TITLE_LINE_IN * title_lines)
+        fig.suptitle(title, y=1.0 - MARGIN_IN["top"] * 0.5 / fig.get_size_inches()[1], va="top")
+    entries = _legend_entries(axes)
+    if stops:
+        entries["run stops (unstable)"] = axes[0].plot(
+            [], [], marker="X", color="0.5", markeredgecolor="black", linestyle="none"
+        )[0]
+    _figure_legend(fig, entries, MARGIN_IN["top"] + TITLE_LINE_IN * title_lines)
     return _save(fig, path)
 
 
@@ -247,7 +358,7 @@ def _has_profile(results: Results) -> bool:
     )
 
 
-def fig3_profile(results: Results, folder: Path) -> Path:
+def fig3_profile(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """Fig. 3: reference function s(t) of eq. (6.2) and its 1st-4th time derivatives."""
     traj = _scenario(results)["trajectory"]
     derivs = RestToRestProfile(traj["duration"], traj["accel_time"]).derivatives(results.t)
@@ -257,7 +368,11 @@ def fig3_profile(results: Results, folder: Path) -> Path:
         f"τ = {traj['duration']:g} s, τ0 = {traj['accel_time']:g} s (dotted: phase joints)"
     )
     return _time_figure(
-        results.t, panels, title, folder / "fig3_profile.png", marks=_phase_marks(results)
+        results.t,
+        panels,
+        options.title(title),
+        options.path(folder, "fig3_profile"),
+        marks=_phase_marks(results),
     )
 
 
@@ -276,17 +391,13 @@ def _slewing_axis(results: Results) -> tuple[str, np.ndarray] | None:
     return name, np.asarray(first["origin"])
 
 
-def fig4_paths(results: Results, folder: Path) -> Path:
-    """Fig. 4: reference load path, top view (x-y) and 3D view."""
+def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
+    """Fig. 4: reference load path, top view (x-y) and 3D view; one legend above both."""
     ref = np.vstack([results["x_ref"], results["y_ref"], results["z_ref"]])
     suspension = results.extra.get("suspension")
     slewing = _slewing_axis(results)
     closed = _has(results, ERROR_COLUMNS)
-    fig = Figure(figsize=(12.5, 5.8))
-    # the 3D view's z label sits outside its axes box, to the right
-    margins = {"left": 0.75, "right": 0.55, "bottom": 0.5, "top": 0.3}
-    _fixed_layout(fig, 1, 2, 1, margins, {"row": 0.0, "col": 0.9})
-    top = fig.add_subplot(1, 2, 1)
+    fig, top, view, top_in = _paths_axes(options.titles)
     top.plot(*ref[:2], color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:
         top.plot(results["x"], results["y"], color="tab:orange", label="actual load path")
@@ -305,7 +416,6 @@ def fig4_paths(results: Results, folder: Path) -> Path:
     top.set_aspect("equal", adjustable="datalim")
     _style(top, "x [m]", "y [m]", "top view")
 
-    view = fig.add_subplot(1, 2, 2, projection="3d")
     view.plot(*ref, color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:
         view.plot(results["x"], results["y"], results["z"], color="tab:orange", label="actual")
@@ -321,45 +431,80 @@ def fig4_paths(results: Results, folder: Path) -> Path:
     if marks.size:
         view.plot(*marks.T, "D", label="waypoints", **waypoint_style)
     _mark_ends(view, ref[:, 0], ref[:, -1])
+    _finish_paths(fig, top, view, top_in)
+    if options.titles:
+        fig.suptitle(f"Fig. 4: reference load trajectory ({_run_name(results)})")
+    return _save(fig, options.path(folder, "fig4_paths"))
+
+
+PATHS_SIZE_IN = (12.5, 5.8)
+PATHS_LEGEND_ROWS = 2
+
+
+def _paths_axes(titled: bool) -> tuple[Figure, Any, Any, float]:
+    """Fig. 4's figure: a top view and a 3D view side by side, room above them for the optional
+    title and a legend of PATHS_LEGEND_ROWS rows; also the legend's distance from the top [in]."""
+    fig = Figure(figsize=PATHS_SIZE_IN)
+    # the 3D view's z label sits outside its axes box, to the right
+    title_lines = int(titled)
+    margins = {"left": 0.75, "right": 0.8, "bottom": 0.5, "top": 0.3}
+    _fixed_layout(fig, 1, 2, title_lines + PATHS_LEGEND_ROWS, margins, {"row": 0.0, "col": 0.9})
+    top = fig.add_subplot(1, 2, 1)
+    view = fig.add_subplot(1, 2, 2, projection="3d")
+    return fig, top, view, 0.15 + TITLE_LINE_IN * title_lines
+
+
+def _finish_paths(fig: Figure, top: Any, view: Any, top_in: float) -> None:
+    """Axis labels of both views, the legend (the top view's entries) above them."""
     view.set_zlabel("z [m]")
     view.set_aspect("equal")
     _style(view, "x [m]", "y [m]", "3D view")
-    fig.suptitle(f"Fig. 4: reference load trajectory ({_run_name(results)})")
-    return _save(fig, folder / "fig4_paths.png")
+    _figure_legend(fig, _legend_entries([top]), top_in)
 
 
 def _limit_checks(results: Results) -> dict[str, Any]:
     return (results.summary.get("limits") or {}).get("checks") or {}
 
 
-def _with_bounds(panel: Panel, bound: float | None, factor: float, symmetric: bool) -> Panel:
-    """The panel with dashed lines at ±bound (or at bound only) of a limit."""
-    if bound is None:
+def _with_limit(panel: Panel, check: Mapping[str, Any] | None, factor: float) -> Panel:
+    """The panel with dashed lines at ±limit where the scenario gave the limit, or where it lies
+    within LIMIT_VIEW times the data's peak (a far default of the URDF is left out)."""
+    if not check:
         return panel
-    levels = (bound * factor, -bound * factor) if symmetric else (bound * factor,)
-    return Panel(panel.ylabel, panel.curves, levels)
+    bound = abs(check["limit"] * factor)
+    values = np.concatenate([np.asarray(c.values, dtype=float) for c in panel.curves])
+    peak = float(np.nanmax(np.abs(values))) if np.isfinite(values).any() else 0.0
+    if check.get("source") != "scenario" and bound > LIMIT_VIEW * peak:
+        return panel
+    return replace(panel, levels=(bound, -bound))
 
 
-def fig5_motion(results: Results, folder: Path) -> Path:
+def fig5_motion(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """Fig. 5: crane motion (rotary crane: φ, s, l, θ1, θ2) and control (M_b, F, M_w) over time,
-    with the inputs' limits."""
+    with the inputs' limits where they matter (:func:`_with_limit`)."""
     checks = _limit_checks(results)
     panels = [
-        _with_bounds(
+        _with_limit(
             _column_panel(results, name),
-            (checks.get(f"inputs.{name}") or {}).get("limit"),
+            checks.get(f"inputs.{name}"),
             _quantity(results, name)[1],
-            symmetric=True,
         )
         for name in (*results.coordinate_names, *results.input_names)
     ]
     title = f"Fig. 5: crane motion and control ({_run_name(results)})"
     return _time_figure(
-        results.t, panels, title, folder / "fig5_motion.png", ncols=2, marks=_phase_marks(results)
+        results.t,
+        panels,
+        options.title(title),
+        options.path(folder, "fig5_motion"),
+        ncols=2,
+        marks=_phase_marks(results),
     )
 
 
-def fig6_closed_loop(results: Results, folder: Path) -> Path:
+def fig6_closed_loop(
+    results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS
+) -> Path:
     """Fig. 6: closed loop, actual load position vs reference and inputs vs their feedforward."""
     rows = zip(("x", "y", "z"), results.input_names, strict=True)
     panels = [
@@ -374,8 +519,8 @@ def fig6_closed_loop(results: Results, folder: Path) -> Path:
     return _time_figure(
         results.t,
         panels,
-        title,
-        folder / "fig6_closed_loop.png",
+        options.title(title),
+        options.path(folder, "fig6_closed_loop"),
         ncols=2,
         marks=_phase_marks(results),
     )
@@ -384,7 +529,7 @@ def fig6_closed_loop(results: Results, folder: Path) -> Path:
 _FORCE_LABELS = (r"$F_{x}$ [N]", r"$F_{y}$ [N]", r"$F_{z}$ [N]")
 
 
-def fig8_wind(results: Results, folder: Path) -> Path:
+def fig8_wind(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """Fig. 8: the perturbation force (wind) on the load over time, per world axis it acts along."""
     force = wind_force(results)
     assert force is not None
@@ -392,16 +537,24 @@ def fig8_wind(results: Results, folder: Path) -> Path:
     panels = [Panel(_FORCE_LABELS[k], (Curve(force[k]),)) for k in acting]
     title = f"Fig. 8: profile of the perturbation force on the load ({_run_name(results)})"
     return _time_figure(
-        results.t, panels, title, folder / "fig8_wind.png", marks=_phase_marks(results)
+        results.t,
+        panels,
+        options.title(title),
+        options.path(folder, "fig8_wind"),
+        marks=_phase_marks(results),
     )
 
 
-def error_figure(results: Results, folder: Path) -> Path:
+def error_figure(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """Load errors e = actual − reference over time, in mm."""
     panels = [_column_panel(results, name) for name in ERROR_COLUMNS]
     title = f"Load position error e = γ − γ_d ({_run_name(results)})"
     return _time_figure(
-        results.t, panels, title, folder / "errors.png", marks=_phase_marks(results)
+        results.t,
+        panels,
+        options.title(title),
+        options.path(folder, "errors"),
+        marks=_phase_marks(results),
     )
 
 
@@ -422,9 +575,9 @@ def limits_panels(
         name = {"max_swing": "rope swing", "min_tension": "rope tension"}.get(key, key)
         symmetric = key.startswith(("inputs.", "speeds."))
         levels = (check["limit"] * scale,) + ((-check["limit"] * scale,) if symmetric else ())
-        use = "" if check["use"] is None else f", use {100 * check['use']:.1f} %"
-        curve = Curve(np.asarray(series[key]) * scale, f"{name}{use}", t=t)
-        panels.append(Panel(f"{name} [{unit}]", (curve,), levels))
+        use = "" if check["use"] is None else f"use {100 * check['use']:.1f} %"
+        curve = Curve(np.asarray(series[key]) * scale, t=t)
+        panels.append(Panel(f"{name} [{unit}]", (curve,), levels, note=use))
     return panels
 
 
@@ -449,22 +602,34 @@ def _limit_series(results: Results) -> dict[str, np.ndarray]:
     return series
 
 
-def fig_limits(results: Results, folder: Path) -> Path:
+def fig_limits(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """The run's inputs, swing, tension and speeds against their limits."""
     checks = _limit_checks(results)
     title = f"Limits: inputs, rope swing, tension and speeds against their bounds ({_run_name(results)})"
-    return limits_figure(results.t, _limit_series(results), checks, title, folder / "limits.png")
+    return limits_figure(
+        results.t, _limit_series(results), checks, options.title(title),
+        options.path(folder, "limits"),
+    )  # fmt: skip
 
 
 def write_figures(
-    results: Results, folder: Path, share: tuple[int, int] = (0, 1), processes: int = 1
+    results: Results,
+    folder: Path,
+    share: tuple[int, int] = (0, 1),
+    processes: int = 1,
+    *,
+    titles: bool = False,
+    file_format: str = "png",
 ) -> list[Path]:
-    """Write the run's figures into ``folder / "figures"`` (created) and return their paths.
+    """Write the run's figures into ``folder / "figures"`` (created) and return their paths;
+    ``titles`` and ``file_format`` as in :class:`FigureOptions` (plain values: a command line
+    hands them to a writer forked before it imported matplotlib).
 
     ``processes > 1`` draws them in that many processes at once (forked here, after matplotlib
     is imported, each with a share of similar drawing cost). ``share = (k, n)`` writes only the
     k-th of n shares; the default (0, 1) writes them all.
     """
+    options = FigureOptions(titles=titles, file_format=file_format)
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
     writers = [fig3_profile] if _has_profile(results) else []
@@ -478,14 +643,17 @@ def write_figures(
     if wind_force(results) is not None:
         writers.append(fig8_wind)
     if processes <= 1:
-        return [writer(results, out) for writer in _share(writers, *share)]
+        return [writer(results, out, options) for writer in _share(writers, *share)]
+    style = {"titles": titles, "file_format": file_format}
     helpers = [
-        ForkedWriter(__name__, "write_figures", share=(k, processes)) for k in range(1, processes)
+        ForkedWriter(__name__, "write_figures", share=(k, processes), **style)
+        for k in range(1, processes)
     ]
     for helper in helpers:
         helper.send(results, Path(folder))
     try:
-        drawn = [write_figures(results, folder, (0, processes)), *(h.wait() for h in helpers)]
+        mine = write_figures(results, folder, (0, processes), **style)
+        drawn = [mine, *(h.wait() for h in helpers)]
     finally:
         for helper in helpers:
             helper.cancel()
@@ -518,6 +686,7 @@ def write_gain_study(
     folder: Path,
     name: str,
     components: Sequence[str] = ERROR_COLUMNS,
+    options: FigureOptions = DEFAULT_OPTIONS,
 ) -> Path:
     """Overlay the load errors of several closed-loop runs (paper Figs. 7 and 10).
 
@@ -527,9 +696,12 @@ def write_gain_study(
         folder: output folder; the figure goes to ``folder / "figures" / f"{name}.png"``.
         name: file stem, e.g. ``"fig7_gain_study"``.
         components: error columns to draw, one panel each (``("ex",)`` for Fig. 10).
+        options: titles and file format.
 
     Returns:
-        Path of the PNG written.
+        Path of the figure written. A run whose summary says it stopped (``closed_loop.status``
+        "failed ...") is drawn thicker, with an X where it stops; the y range is the one of
+        the runs that did not stop.
     """
     if not cases:
         raise ValueError("write_gain_study needs at least one (label, results) case")
@@ -548,7 +720,22 @@ def write_gain_study(
     panels = []
     for comp in components:
         label, factor = _QUANTITIES[comp]  # e_x, e_y, e_z
-        curves = tuple(Curve(res[comp] * factor, case, t=res.t) for case, res in cases)
+        curves = tuple(
+            Curve(res[comp] * factor, case, _stopped_style(res), res.t, stops=_stopped(res))
+            for case, res in cases
+        )
         panels.append(Panel(label, curves))
-    title = f"Load position error for different gain values ({name.removesuffix('.png')})"
-    return _time_figure(cases[0][1].t, panels, title, out / f"{name.removesuffix('.png')}.png")
+    stem = name.removesuffix(".png")
+    title = f"Load position error for different gain values ({stem})"
+    return _time_figure(cases[0][1].t, panels, options.title(title), options.path(out, stem))
+
+
+def _stopped_style(results: Results) -> dict[str, Any]:
+    """A run that stopped is drawn thicker."""
+    return {"linewidth": 2.2} if _stopped(results) else {}
+
+
+def _stopped(results: Results) -> bool:
+    """Did the closed loop have to stop (diverged, Newton failed, a joint limit)?"""
+    status = (results.summary.get("closed_loop") or {}).get("status", "ok")
+    return str(status).startswith("failed")
