@@ -298,3 +298,45 @@ def test_a_gain_study_marks_the_run_that_stops(closed_loop: Results, tmp_path: P
     )
     text = path.read_text()
     assert path.name == "study.svg" and "run stops (unstable)" in text and "β = 3000" in text
+
+
+def _column_at(recording: Path, entity: str, column: str, t: float) -> np.ndarray:
+    """The value of ``column`` logged on ``entity`` at sim_time ``t`` (rerun.chunk API)."""
+    for chunk in RrdReader(recording).stream():
+        if chunk.entity_path != "/" + entity:
+            continue
+        batch = chunk.to_record_batch()
+        if column not in batch.schema.names or rerun_log.TIMELINE not in batch.schema.names:
+            continue
+        nanos = batch.column(rerun_log.TIMELINE).cast("int64").to_numpy()
+        k = np.flatnonzero(nanos == round(t * 1e9))
+        if k.size:
+            return np.asarray(batch.column(column).to_pylist()[k[0]])
+    raise KeyError((entity, column, t))
+
+
+def test_recording_of_a_windy_closed_loop(windy: Results, tmp_path: Path) -> None:
+    """The wind arrow on the load, commanded vs feedforward inputs, the errors, the reference."""
+    recording = rerun_log.write_recording(windy, tmp_path)
+    recorded = rerun_log.recorded_entity_paths(recording)
+    assert {"load/wind", "reference/point", "plots/wind/F_x", "plots/error/ex",
+            "plots/u/M_b", "plots/u/M_b/feedforward"} <= recorded  # fmt: skip
+    assert "plots/wind/F_y" not in recorded  # the gust acts along −X only
+    k = int(np.argmin(np.abs(windy.t - 10.0)))  # the gust's peak, 100 N
+    vector = _column_at(recording, "load/wind", "Arrows3D:vectors", windy.t[k])
+    np.testing.assert_allclose(vector[0], [-rerun_log.WIND_ARROW_M, 0.0, 0.0], atol=1e-6)
+    origin = _column_at(recording, "load/wind", "Arrows3D:origins", windy.t[k])
+    load = [windy["x"][k], windy["y"][k], windy["z"][k]]
+    np.testing.assert_allclose(origin[0], load, atol=1e-5)  # float32 in Rerun
+    _, feedforward = rerun_log.read_scalar_series(recording, "plots/u/F/feedforward")
+    np.testing.assert_array_equal(feedforward, windy["F_ff"])
+    _, fx = rerun_log.read_scalar_series(recording, "plots/wind/F_x")
+    assert fx[k] == pytest.approx(-100.0, abs=1e-9)
+
+
+def test_rope_is_coloured_by_its_tension(results: Results, recording: Path) -> None:
+    colors = rerun_log.tension_colors(np.array([900.0, 1000.0, np.nan, 950.0]))
+    assert colors.tolist() == [[40, 110, 240], [235, 50, 35], [160, 160, 160], [138, 80, 138]]
+    hot = int(np.argmax(results["tension"]))
+    logged = _column_at(recording, "rope", "LineStrips3D:colors", results.t[hot])
+    assert int(logged[0]) == 0xEB3223FF  # rgba of the largest tension

@@ -308,6 +308,21 @@ def _time_figure(
     return _save(fig, path)
 
 
+def _run_figure(
+    results: Results,
+    panels: Sequence[Panel],
+    title: str,
+    options: FigureOptions,
+    stem: Path,
+    ncols: int = 1,
+) -> Path:
+    """A run's time-series figure ``stem.<format>``: the phase joints marked, the title if asked."""
+    return _time_figure(
+        results.t, panels, options.title(title), options.path(stem.parent, stem.name),
+        ncols=ncols, marks=_phase_marks(results),
+    )  # fmt: skip
+
+
 def _scenario(results: Results) -> dict[str, Any]:
     return results.summary.get("scenario") or {}
 
@@ -367,13 +382,7 @@ def fig3_profile(results: Results, folder: Path, options: FigureOptions = DEFAUL
         f"Fig. 3: reference function s(t) of eq. (6.2) and its time derivatives\n"
         f"τ = {traj['duration']:g} s, τ0 = {traj['accel_time']:g} s (dotted: phase joints)"
     )
-    return _time_figure(
-        results.t,
-        panels,
-        options.title(title),
-        options.path(folder, "fig3_profile"),
-        marks=_phase_marks(results),
-    )
+    return _run_figure(results, panels, title, options, folder / "fig3_profile")
 
 
 def _mark_ends(ax: Any, start: np.ndarray, target: np.ndarray) -> None:
@@ -492,14 +501,7 @@ def fig5_motion(results: Results, folder: Path, options: FigureOptions = DEFAULT
         for name in (*results.coordinate_names, *results.input_names)
     ]
     title = f"Fig. 5: crane motion and control ({_run_name(results)})"
-    return _time_figure(
-        results.t,
-        panels,
-        options.title(title),
-        options.path(folder, "fig5_motion"),
-        ncols=2,
-        marks=_phase_marks(results),
-    )
+    return _run_figure(results, panels, title, options, folder / "fig5_motion", ncols=2)
 
 
 def fig6_closed_loop(
@@ -516,14 +518,7 @@ def fig6_closed_loop(
         )
     ]
     title = f"Fig. 6: perturbed (closed-loop) vs reference motion ({_run_name(results)})"
-    return _time_figure(
-        results.t,
-        panels,
-        options.title(title),
-        options.path(folder, "fig6_closed_loop"),
-        ncols=2,
-        marks=_phase_marks(results),
-    )
+    return _run_figure(results, panels, title, options, folder / "fig6_closed_loop", ncols=2)
 
 
 _FORCE_LABELS = (r"$F_{x}$ [N]", r"$F_{y}$ [N]", r"$F_{z}$ [N]")
@@ -536,26 +531,14 @@ def fig8_wind(results: Results, folder: Path, options: FigureOptions = DEFAULT_O
     acting = [k for k in range(3) if np.any(force[k] != 0.0)] or [0]
     panels = [Panel(_FORCE_LABELS[k], (Curve(force[k]),)) for k in acting]
     title = f"Fig. 8: profile of the perturbation force on the load ({_run_name(results)})"
-    return _time_figure(
-        results.t,
-        panels,
-        options.title(title),
-        options.path(folder, "fig8_wind"),
-        marks=_phase_marks(results),
-    )
+    return _run_figure(results, panels, title, options, folder / "fig8_wind")
 
 
 def error_figure(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """Load errors e = actual − reference over time, in mm."""
     panels = [_column_panel(results, name) for name in ERROR_COLUMNS]
     title = f"Load position error e = γ − γ_d ({_run_name(results)})"
-    return _time_figure(
-        results.t,
-        panels,
-        options.title(title),
-        options.path(folder, "errors"),
-        marks=_phase_marks(results),
-    )
+    return _run_figure(results, panels, title, options, folder / "errors")
 
 
 def limits_panels(

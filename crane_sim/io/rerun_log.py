@@ -16,15 +16,23 @@ paths (``ENTITY_PATHS``; ``{joint}`` / ``{name}`` are filled in per coordinate):
 ``crane/joints/{joint}``           Transform3D per URDF joint (rotary crane: phi, s, theta1,
                                    theta2, l), from ``UrdfJoint.compute_transform_columns`` of
                                    the computed values
-``rope``                           line strip suspension point -> load (x, y, z)
+``rope``                           line strip suspension point -> load (x, y, z), coloured by
+                                   the rope tension (blue: its least, red: its largest)
 ``load/path``                      static line strip of the actual load path (x, y, z)
+``load/wind``                      runs with wind: an arrow from the load along the force on it,
+                                   WIND_ARROW_M m long at the force's peak (see ``plots/wind``)
+``reference/point``                the reference load position γ_d(t) (closed loop: the error
+                                   e is the step from it to the load)
 ``reference/path``                 static line strip of the reference path (x_ref, y_ref, z_ref)
 ``reference/waypoints``            static points: the path's waypoints (start and target included)
 ``plots/q/{name}``                 scalars of the coordinates by joint name [rad, m]
-``plots/u/{name}``                 scalars of the applied inputs by name (rotary: M_b, F, M_w)
-``plots/u/{name}/feedforward``     closed loop only: <input>_ff
+``plots/u/{name}``                 scalars of the inputs by name (rotary: M_b, F, M_w); closed
+                                   loop: the commanded input, in one view with
+``plots/u/{name}/feedforward``     closed loop only: <input>_ff (grey)
 ``plots/tension``                  rope tension [N]
-``plots/error/{name}``             closed loop only: ex, ey, ez [m]
+``plots/error/{name}``             closed loop only: ex, ey, ez [m], one view
+``plots/wind/{name}``              runs with wind: F_x, F_y, F_z [N] on the load (the axes it
+                                   acts along)
 =================================  ==========================================================
 
 The joint transforms and geometry are float32 inside Rerun (its Transform3D / shape components);
@@ -49,6 +57,7 @@ from rerun.chunk import RrdReader
 from rerun.urdf import UrdfTree
 
 from crane_sim.io.results import Results
+from crane_sim.io.wind_series import wind_force
 from crane_sim.model.urdf import read_urdf
 
 __all__ = [
@@ -61,6 +70,7 @@ __all__ = [
     "open_viewer",
     "read_scalar_series",
     "recorded_entity_paths",
+    "tension_colors",
     "write_recording",
 ]
 
@@ -76,6 +86,8 @@ ENTITY_PATHS = {
     "joint": "crane/joints/{joint}",
     "rope": "rope",
     "load_path": "load/path",
+    "wind": "load/wind",
+    "reference_point": "reference/point",
     "reference_path": "reference/path",
     "waypoints": "reference/waypoints",
     "q": "plots/q/{name}",
@@ -83,6 +95,7 @@ ENTITY_PATHS = {
     "u_ff": "plots/u/{name}/feedforward",
     "tension": "plots/tension",
     "error": "plots/error/{name}",
+    "wind_force": "plots/wind/{name}",
 }
 """Entity path (templates) of everything the recording holds; see the module docstring."""
 
@@ -90,7 +103,13 @@ _SYMBOLS = {"phi": "φ", "theta1": "θ1", "theta2": "θ2"}
 """Legend symbols of the paper's coordinates; other names are shown as they are."""
 ERROR_SERIES = {"ex": "e_x [m]", "ey": "e_y [m]", "ez": "e_z [m]"}
 
-_ROPE_STYLE = rr.LineStrips3D.from_fields(radii=0.02, colors=[235, 235, 235])
+_ROPE_STYLE = rr.LineStrips3D.from_fields(radii=0.025)
+_TENSION_COLORS = (np.array([40, 110, 240]), np.array([235, 50, 35]))
+"""Rope colour at the run's least and largest tension (linear in between; grey where unknown)."""
+_FEEDFORWARD_COLOR = [150, 150, 150]
+WIND_ARROW_M = 2.0
+"""Length [m] of the wind arrow at the force's peak (the arrow shows direction and profile)."""
+_WIND_LABELS = ("F_x [N]", "F_y [N]", "F_z [N]")
 # The reference is drawn wider than the actual path, so both stay visible where they coincide.
 _PATH_STYLES = {"load_path": ([240, 130, 20], 0.015), "reference_path": ([40, 120, 230], 0.04)}
 
@@ -116,7 +135,14 @@ def _series(results: Results) -> list[tuple[str, str, np.ndarray]]:
     cols = results.columns
     q_labels, u_labels = _labels(results)
     out = [(ENTITY_PATHS["q"].format(name=n), lab, cols[n]) for n, lab in q_labels.items()]
-    out += [(ENTITY_PATHS["u"].format(name=n), lab, cols[n]) for n, lab in u_labels.items()]
+    out += [
+        (
+            ENTITY_PATHS["u"].format(name=n),
+            f"{lab} commanded" if f"{n}_ff" in cols else lab,
+            cols[n],
+        )
+        for n, lab in u_labels.items()
+    ]
     out.append((ENTITY_PATHS["tension"], "tension [N]", cols["tension"]))
     out += [
         (ENTITY_PATHS["u_ff"].format(name=n), f"{lab} feedforward", cols[f"{n}_ff"])
@@ -128,6 +154,13 @@ def _series(results: Results) -> list[tuple[str, str, np.ndarray]]:
         for n, lab in ERROR_SERIES.items()
         if n in cols
     ]
+    force = wind_force(results)
+    if force is not None:
+        out += [
+            (ENTITY_PATHS["wind_force"].format(name=label.split()[0]), label, force[k])
+            for k, label in enumerate(_WIND_LABELS)
+            if np.any(force[k] != 0.0)
+        ]
     return out
 
 
@@ -138,7 +171,9 @@ def _urdf_path(results: Results) -> Path:
 def entity_paths(results: Results) -> list[str]:
     """Entity paths ``write_recording`` logs for these results (URDF geometry under ``crane/``)."""
     joints = [j.name for j in UrdfTree.from_file_path(_urdf_path(results)).joints()]
-    fixed = [ENTITY_PATHS[k] for k in ("world", "rope", "load_path", "reference_path", "waypoints")]
+    keys = ["world", "rope", "load_path", "reference_path", "reference_point", "waypoints"]
+    keys += ["wind"] if wind_force(results) is not None else []
+    fixed = [ENTITY_PATHS[k] for k in keys]
     return [
         *fixed,
         *(ENTITY_PATHS["joint"].format(joint=j) for j in joints),
@@ -183,7 +218,23 @@ def _log_paths(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) 
     suspension = np.asarray(results.extra["suspension"]).T  # from the run's kinematics
     rope = np.stack([suspension, load], axis=1)  # (N, 2, 3): one two-point strip per time
     rec.log(ENTITY_PATHS["rope"], _ROPE_STYLE, static=True)
-    rec.send_columns(ENTITY_PATHS["rope"], [times], rr.LineStrips3D.columns(strips=rope))
+    colors = tension_colors(results["tension"])
+    rec.send_columns(
+        ENTITY_PATHS["rope"], [times], rr.LineStrips3D.columns(strips=rope, colors=colors)
+    )
+    rec.log(ENTITY_PATHS["reference_point"], rr.Points3D.from_fields(radii=0.06,
+            colors=[_PATH_STYLES["reference_path"][0]]), static=True)  # fmt: skip
+    rec.send_columns(
+        ENTITY_PATHS["reference_point"], [times], rr.Points3D.columns(positions=reference)
+    )
+    force = wind_force(results)
+    if force is not None:
+        peak = float(np.abs(force).max())
+        scale = WIND_ARROW_M / peak if peak > 0 else 0.0
+        rec.log(ENTITY_PATHS["wind"], rr.Arrows3D.from_fields(radii=0.03,
+                colors=[[90, 200, 90]], labels=["wind"]), static=True)  # fmt: skip
+        arrows = rr.Arrows3D.columns(origins=load, vectors=force.T * scale)
+        rec.send_columns(ENTITY_PATHS["wind"], [times], arrows)
     for key, points in (("load_path", load), ("reference_path", reference)):
         color, radius = _PATH_STYLES[key]
         strip = rr.LineStrips3D([points], radii=radius, colors=[color])
@@ -193,9 +244,26 @@ def _log_paths(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) 
     rec.log(ENTITY_PATHS["waypoints"], marks, static=True)
 
 
+def tension_colors(tension: np.ndarray) -> np.ndarray:
+    """RGB (N, 3) uint8 of the rope at each sample: blue at the least tension of the run, red at
+    the largest, linear in between; grey where the tension is unknown (a stopped run's last row)."""
+    tension = np.asarray(tension, dtype=float)
+    finite = np.isfinite(tension)
+    out = np.full((tension.size, 3), 160, dtype=np.uint8)
+    if finite.any():
+        low, high = tension[finite].min(), tension[finite].max()
+        share = (tension[finite] - low) / (high - low) if high > low else np.zeros(finite.sum())
+        cold, hot = _TENSION_COLORS
+        out[finite] = np.rint(cold + share[:, None] * (hot - cold)).astype(np.uint8)
+    return out
+
+
 def _log_series(rec: rr.RecordingStream, results: Results, times: rr.TimeColumn) -> None:
     for path, name, values in _series(results):
-        rec.log(path, rr.SeriesLines(names=name), static=True)
+        style = rr.SeriesLines(names=name)
+        if path.endswith("/feedforward"):
+            style = rr.SeriesLines(names=name, colors=[_FEEDFORWARD_COLOR])
+        rec.log(path, style, static=True)
         rec.send_columns(path, [times], rr.Scalars.columns(scalars=np.asarray(values, float)))
 
 
@@ -222,7 +290,13 @@ def _blueprint(results: Results) -> rrb.Blueprint:
     views = {path: rrb.TimeSeriesView(origin=path, name=name) for path, name, _ in _series(results)}
     q_tabs = [views[ENTITY_PATHS["q"].format(name=n)] for n in results.coordinate_names]
     u_tabs = [views[ENTITY_PATHS["u"].format(name=n)] for n in results.input_names]
-    other = [v for p, v in views.items() if p.startswith(("plots/tension", "plots/error"))]
+    other = [views[ENTITY_PATHS["tension"]]]
+    for group, name in (
+        ("plots/error", "load error e [m]"),
+        ("plots/wind", "wind on the load [N]"),
+    ):
+        if any(p.startswith(group) for p in views):
+            other.append(rrb.TimeSeriesView(origin=group, name=name))
     ground, eye, target = _scene_view(results)
     scene = rrb.Spatial3DView(
         origin="/",
