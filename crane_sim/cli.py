@@ -342,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no progress bar and no report: print only the output folder",
     )
+    _figure_options(sweep)
     sweep.set_defaults(handler=_cmd_sweep)
 
     plan = commands.add_parser(
@@ -752,6 +753,8 @@ def _cmd_sweep(args: argparse.Namespace, out: TextIO) -> int:
             progress=not args.quiet,
             max_cases=args.max_cases,
             say=say,
+            titles=args.titles,
+            figure_format=args.figure_format,
         )
     except SweepInterrupted as exc:
         print(

@@ -128,7 +128,8 @@ def test_cluster_and_local_runs_give_the_same_sweep_csv(cluster, tmp_path: Path,
     for text in ("β = 10 (2 cases):", "figure of merit", "p50", "p95", "p99", "max |ez|"):
         assert text in report.out
     assert "failed: 2 of 4 (50 %)" in report.out  # β = 3000 diverges for both samples
-    assert main(["sweep", str(path), "--workers", "2", "--out", str(local)]) == 0
+    argv = ["sweep", str(path), "--workers", "2", "--out", str(local), "--figure-format", "svg"]
+    assert main(argv) == 0
     err = capsys.readouterr().err
     assert "embedded LocalCluster" in err and "dashboard: http://" in err
     assert without_timings(remote / CSV_NAME) == without_timings(local / CSV_NAME)
@@ -146,7 +147,9 @@ def test_cluster_and_local_runs_give_the_same_sweep_csv(cluster, tmp_path: Path,
     assert sorted(p.name for p in local.iterdir()) == [
         MANIFEST, "figures", CSV_NAME, JSON_NAME, WORST_CASE_NAME
     ]  # fmt: skip
-    assert (local / "figures" / "tiny_distributions.png").stat().st_size > 10_000
+    assert (remote / "figures" / "tiny_distributions.png").stat().st_size > 10_000
+    vector = (local / "figures" / "tiny_distributions.svg").read_text()
+    assert vector.startswith("<?xml") and "distributions over" not in vector  # no title
     assert not (tmp_path / "local.partial").exists()
     worst = load_scenario(local / WORST_CASE_NAME)
     assert worst.control.beta == 3000 and worst.name == "tiny_worst"

@@ -27,8 +27,15 @@ TITLE_HEIGHT = 0.5
 """Height [inch] kept free above the panels for the figure's title."""
 
 
-def write_distributions(groups: dict[str, Sequence[Row]], folder: Path, name: str) -> Path | None:
-    """Draw the CDFs of ``groups`` (label -> rows) into ``folder/figures``; None if no ok case."""
+def write_distributions(
+    groups: dict[str, Sequence[Row]],
+    folder: Path,
+    name: str,
+    titles: bool = False,
+    figure_format: str = "png",
+) -> Path | None:
+    """Draw the CDFs of ``groups`` (label -> rows) into ``folder/figures``; None if no ok case.
+    ``titles``: a title over the figure; ``figure_format``: "png", "svg" or "pdf"."""
     if len(groups) > MAX_CURVES:
         groups = {"all cases": [row for rows in groups.values() for row in rows]}
     every = [row for rows in groups.values() for row in rows]
@@ -63,11 +70,12 @@ def write_distributions(groups: dict[str, Sequence[Row]], folder: Path, name: st
     if len(groups) > 1:
         axes.flat[0].legend(fontsize="x-small", loc="lower right")
     count = sum(1 for row in every if row["status"] == "ok")
-    fig.suptitle(f"{name}: distributions over {count} ok cases (empirical CDF)")
+    if titles:
+        fig.suptitle(f"{name}: distributions over {count} ok cases (empirical CDF)")
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - TITLE_HEIGHT / height))
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{name}_distributions.png"
+    path = out / f"{name}_distributions.{figure_format}"
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=DPI)
     return path

@@ -273,6 +273,8 @@ def run_sweep(
     progress: bool = False,
     max_cases: int | None = None,
     say: Callable[[str], None] | None = None,
+    titles: bool = False,
+    figure_format: str = "png",
 ) -> SweepResult:
     """Run every case of ``sweep`` on Dask; failed cases are results ("failed at t = ...").
 
@@ -288,6 +290,7 @@ def run_sweep(
         progress: show a tqdm progress bar on stderr.
         max_cases: refuse sweeps of more cases (default :data:`~crane_sim.studies.cases.MAX_CASES`).
         say: receives one-line notes (the dashboard's address, what is resumed).
+        titles, figure_format: of the figures (:class:`crane_sim.io.plots.FigureOptions`).
 
     Raises:
         ScenarioError: too many cases or a case's scenario is not valid (nothing has run).
@@ -344,7 +347,8 @@ def run_sweep(
             dashboard=dashboard,
         )
         if target is not None:
-            write_sweep(result, target, kept_cases=store.folder / CASES_DIR if keep_runs else None)
+            kept = store.folder / CASES_DIR if keep_runs else None
+            write_sweep(result, target, kept_cases=kept, titles=titles, figure_format=figure_format)
             store.remove()
     return result
 
@@ -426,9 +430,11 @@ def _case_label(sweep: Sweep, case: CaseResult) -> str:
     return label
 
 
-def write_overlay(result: SweepResult, folder: Path) -> Path | None:
+def write_overlay(
+    result: SweepResult, folder: Path, titles: bool = False, figure_format: str = "png"
+) -> Path | None:
     """figures/<name>.png: the load errors of every case with kept results (None if none)."""
-    from crane_sim.io.plots import write_gain_study
+    from crane_sim.io.plots import FigureOptions, write_gain_study
 
     components = result.sweep.components
     cases = [
@@ -438,7 +444,9 @@ def write_overlay(result: SweepResult, folder: Path) -> Path | None:
     ]
     if not cases:
         return None
-    return write_gain_study(cases, folder, case_folder_name(result.sweep.name), components)
+    options = FigureOptions(titles=titles, file_format=figure_format)
+    name = case_folder_name(result.sweep.name)
+    return write_gain_study(cases, folder, name, components, options)
 
 
 def worst_scenario(result: SweepResult) -> tuple[CaseResult, Scenario] | None:
@@ -490,8 +498,16 @@ def sweep_document(result: SweepResult) -> dict[str, Any]:
     )
 
 
-def write_sweep(result: SweepResult, folder: str | Path, *, kept_cases: Path | None = None) -> Path:
-    """Write sweep.csv, the figures, sweep.json, worst_case.toml (and cases/ from ``kept_cases``).
+def write_sweep(
+    result: SweepResult,
+    folder: str | Path,
+    *,
+    kept_cases: Path | None = None,
+    titles: bool = False,
+    figure_format: str = "png",
+) -> Path:
+    """Write sweep.csv, the figures, sweep.json, worst_case.toml (and cases/ from ``kept_cases``);
+    ``titles``, ``figure_format``: of the figures.
 
     All or nothing: everything goes to a temporary sibling folder that replaces ``folder`` (an
     earlier sweep folder only) at the end.
@@ -512,9 +528,10 @@ def write_sweep(result: SweepResult, folder: str | Path, *, kept_cases: Path | N
             writer.writerow(columns)
             writer.writerows([case.row[c] for c in columns] for case in result.cases)
         if _overlaid(result.sweep):
-            write_overlay(result, staging)
+            write_overlay(result, staging, titles, figure_format)
         else:
-            write_distributions(result.groups(), staging, case_folder_name(result.sweep.name))
+            name = case_folder_name(result.sweep.name)
+            write_distributions(result.groups(), staging, name, titles, figure_format)
         _write_worst_case(result, staging / WORST_CASE_NAME)
         if kept_cases is not None and kept_cases.is_dir():
             shutil.copytree(kept_cases, staging / CASES_DIR)
