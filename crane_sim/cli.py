@@ -58,10 +58,11 @@ METHOD_NAMES = {
 # --------------------------------------------------------------------------------------------------
 
 DESCRIPTION = """\
-Inverse dynamics of an underactuated rotary (tower) crane whose load must follow a prescribed
-path (Blajer & Kołodziejczyk, servo constraints). A scenario TOML file describes the crane, the
-load path, the solver and, optionally, the control loop; 'run' computes the crane motion q(t) and
-the inputs u = [M_b, F, M_w] (bridge torque, trolley force, winch torque) that make the load
+Inverse dynamics of an underactuated crane whose load must follow a prescribed path (Blajer &
+Kołodziejczyk, servo constraints): the paper's rotary (tower) crane, the shipped gantry crane, or
+a crane of your own URDF. A scenario TOML file describes the crane, the load path, the solver
+and, optionally, the control loop; 'run' computes the crane motion q(t) and the inputs u (the
+rotary crane: u = [M_b, F, M_w], bridge torque, trolley force, winch torque) that make the load
 follow the path, and writes them with figures and a Rerun recording to an output folder."""
 
 EPILOG = """\
@@ -89,8 +90,9 @@ failure, 2 bad input (scenario, command line, output folder), 130 interrupted.""
 
 RUN_DESCRIPTION = """\
 Solve the inverse dynamics of a scenario and write to DIR:
-  trajectory.csv  one row per time step: crane coordinates and velocities, inputs M_b [N·m],
-                  F [N], M_w [N·m], load position and its reference [m], rope tension [N]
+  trajectory.csv  one row per time step: the coordinates and their rates by joint name, the
+                  inputs by name (the rotary crane: M_b [N·m], F [N], M_w [N·m]), load position
+                  and its reference [m], rope tension [N]
   summary.json    the scenario, solver statistics, wall times, error maxima
   figures/*.png   plots of the run (skip with --no-figures; --figure-format svg or pdf for
                   vector graphics, --titles for a title over each)
@@ -133,9 +135,11 @@ duration and time step. The folder is written all or nothing."""
 SWEEP_DESCRIPTION = """\
 Run a base scenario once per case of a sweep file on Dask and write to DIR:
   sweep.csv       one row per case: the grid and sampled values, status ("ok" or "failed at
-                  t = ... s: ..."), max |e| per axis and of the norm, final e [m], peak |M_b|
-                  [N·m], peak |F| [N], M_w min/max [N·m] (inputs applied to the plant), limit
-                  uses, then the timings (the only columns that differ between two runs)
+                  t = ... s: ..."), max |e| per axis and of the norm, final e [m], per input of
+                  the crane its peak |u| and min/max (peak_abs_<input>_<unit>, <input>_min_<unit>,
+                  ...: the rotary crane's peak_abs_M_b_Nm, peak_abs_F_N, M_w_min_Nm, ...; the
+                  inputs applied to the plant), limit uses, then the timings (the only columns
+                  that differ between two runs)
   sweep.json      the sweep definition and the statistics of the report
   figures/<name>.png                grids of up to 12 cases: the load errors overlaid
   figures/<name>_distributions.png  Monte Carlo / larger sweeps: CDF per figure of merit

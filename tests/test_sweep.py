@@ -135,6 +135,37 @@ def test_shipped_sweeps() -> None:
     assert offsets.mean(axis=0) == pytest.approx([0, 0, 0.5], abs=0.02)
     assert offsets.std(axis=0) == pytest.approx([0.005, 0.005, 0.1], rel=0.2)
     assert case_scenario(mc, cases[17]).plant.initial_offset == tuple(offsets[17])
+    gantry = load_sweep(SWEEPS / "montecarlo_gantry_load.toml")  # the real load: 200 kg +-20 %
+    assert gantry.base.name == "gantry_wind" and len(gantry) == 100
+    masses = np.array([c.values["plant.load_mass"] for c in iter_cases(gantry)])
+    assert masses.min() >= 160.0 and masses.max() < 240.0 and masses.std() > 15.0
+
+
+def test_sweep_csv_names_the_inputs_of_its_cranes(tmp_path: Path) -> None:
+    """Per input peak |u| and range, named after the input and its unit: the rotary crane keeps
+    today's column names in today's order; a grid over two cranes has the inputs of both."""
+    rotary = sweep_columns(load_sweep(SWEEPS / "montecarlo_perturbed.toml"))
+    today = ["peak_abs_M_b_Nm", "peak_abs_F_N", "M_w_min_Nm", "M_w_max_Nm", "limit_use"]
+    assert [c for c in rotary if c in today] == today
+    assert rotary[rotary.index("final_abs_e_m") + 1 : rotary.index("limit_use")] == [
+        "peak_abs_M_b_Nm", "peak_abs_F_N", "peak_abs_M_w_Nm",
+        "M_b_min_Nm", "M_b_max_Nm", "F_min_N", "F_max_N", "M_w_min_Nm", "M_w_max_Nm",
+    ]  # fmt: skip
+    shipped = REPO / "models" / "gantry_crane.urdf"
+    renamed = tmp_path / "renamed.urdf"  # the same gantry, its bridge drive named F_bridge
+    text = shipped.read_text(encoding="utf-8")
+    renamed.write_text(text.replace('actuator name="F_x"', 'actuator name="F_bridge"'))
+    base = load_scenario("gantry_line")
+    sweep = Sweep(name="two", base=base, grid=(("crane.urdf", (str(shipped), str(renamed))),))
+    columns = sweep_columns(sweep)
+    peaks = [c for c in columns if c.startswith("peak_abs_")]
+    assert peaks == ["peak_abs_F_x_N", "peak_abs_F_y_N", "peak_abs_M_w_Nm", "peak_abs_F_bridge_N"]
+    assert {"F_bridge_min_N", "F_bridge_max_N", "M_w_max_Nm"} <= set(columns)
+    assert not any("M_b" in c for c in columns)
+    labels = [(m.label, m.unit) for m in merits([dict.fromkeys(columns, "")])]
+    assert labels[5:] == [
+        ("peak |F_x|", "N"), ("peak |F_y|", "N"), ("peak |M_w|", "N·m"), ("peak |F_bridge|", "N"),
+    ]  # fmt: skip
 
 
 def test_same_seed_same_sample_other_seed_other_sample(tmp_path: Path) -> None:
@@ -375,8 +406,9 @@ def test_cli_sweep_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path, capsys) 
     assert [p.name for p in out.iterdir()] == ["notes.txt"]
     assert not (tmp_path / "mine.partial").exists()
     assert main(["sweep", "no_such_sweep"]) == 2
-    assert "shipped: gain_study_fig10, gain_study_fig7, montecarlo_perturbed" in one_error_line(
-        capsys.readouterr().err
+    assert (
+        "shipped: gain_study_fig10, gain_study_fig7, montecarlo_gantry_load, montecarlo_perturbed"
+        in one_error_line(capsys.readouterr().err)
     )
     assert main(["sweep", str(path), "--scheduler", "localhost:8786"]) == 2  # no tcp://
     assert "must be a Dask scheduler address such as tcp://" in capsys.readouterr().err

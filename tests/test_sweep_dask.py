@@ -19,15 +19,23 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_sweep import SAMPLE, SWEEPS, sweep_file
 
 from crane_sim.cli import main
 from crane_sim.io.folders import MANIFEST
+from crane_sim.io.run_folder import read_run
 from crane_sim.io.scenario import load_scenario
 from crane_sim.studies import load_sweep, run_sweep
-from crane_sim.studies.store import PART_CSV
-from crane_sim.studies.sweep import CSV_NAME, JSON_NAME, TIMING_COLUMNS, WORST_CASE_NAME
+from crane_sim.studies.store import PART_CSV, case_folder_name
+from crane_sim.studies.sweep import (
+    CSV_NAME,
+    JSON_NAME,
+    TIMING_COLUMNS,
+    WORST_CASE_NAME,
+    format_report,
+)
 
 DATA = Path(__file__).resolve().parent / "data"
 WORKERS = 2
@@ -179,6 +187,49 @@ def test_gain_study_on_the_cluster_keeps_runs_and_overlays_errors(cluster, tmp_p
     final_ez = [abs(c.figures()["final_ez_m"]) for c in study.cases]
     assert final_ez[0] > final_ez[1] > final_ez[2]
     assert final_ez[1] == pytest.approx(0.00168, abs=3e-4)  # β = 10 leaves 1.7 mm (Fig. 6)
+
+
+def test_a_monte_carlo_over_the_real_gantry_load(cluster, tmp_path: Path) -> None:
+    """The shipped gantry Monte Carlo (4 cases at Δt = 0.04): every real crane carries its own
+    sampled load and the hybrid loop on the 200 kg model ends holding it; sweep.csv and the report
+    name the gantry's inputs."""
+    shipped = load_sweep(SWEEPS / "montecarlo_gantry_load.toml")
+    sweep = replace(
+        shipped, base=shipped.base.with_overrides(dt=0.04), sample=replace(shipped.sample, count=4)
+    )
+    out = tmp_path / "out"
+    result = run_sweep(sweep, out, scheduler=cluster, keep_runs=True)
+    assert [c.status for c in result.cases] == ["ok"] * 4
+    header, rows = read_rows(out / CSV_NAME)
+    assert header[header.index("final_abs_e_m") + 1 : header.index("limit_use")] == [
+        "peak_abs_F_x_N", "peak_abs_F_y_N", "peak_abs_M_w_Nm", "F_x_min_N", "F_x_max_N",
+        "F_y_min_N", "F_y_max_N", "M_w_min_Nm", "M_w_max_Nm",
+    ]  # fmt: skip
+    masses = [float(row["plant.load_mass"]) for row in rows]
+    assert min(masses) < 190.0 and max(masses) > 210.0  # lighter and heavier than the model
+    for row, m in zip(rows, masses, strict=True):
+        run = read_run(out / "cases" / case_folder_name(row["case"]))
+        values = run.summary["plant_crane"]["values"]
+        assert values["load_mass"] == {
+            "value": m, "unit": "kg", "source": "scenario (plant.load_mass)",
+        }  # fmt: skip
+        assert run.summary["crane"]["values"]["load_mass"]["value"] == 200.0  # the model's
+        g, r_w = values["gravity"]["value"], values["M_w.winch_radius"]["value"]
+        armature = values["M_w.winch_inertia"]["value"] / r_w**2  # J_w / r_w² on the hoist
+        # At t = 0 the load hangs at rest on a vertical rope, so only the hoist feels M_w:
+        # (m + J_w / r_w²) l̈ = m g + M_w / r_w, and the rope holds T = m (g − l̈).
+        tension = m * (g * armature - run["M_w"][0] / r_w) / (m + armature)
+        assert run["tension"][0] == pytest.approx(tension, rel=1e-9)
+        assert run["M_w"][-1] == pytest.approx(-m * g * r_w, rel=2e-3)  # holds the real load
+        assert float(row["max_abs_e_m"]) < 0.1
+        assert float(row["peak_abs_M_w_Nm"]) == np.abs(run["M_w"]).max()
+        assert (float(row["F_x_min_N"]), float(row["F_y_max_N"])) == (
+            run["F_x"].min(), run["F_y"].max(),
+        )  # fmt: skip
+    report = format_report(result)
+    for label in ("peak |F_x|", "peak |F_y|", "peak |M_w|"):
+        assert label in report
+    assert "M_b" not in report
 
 
 def test_a_killed_worker_loses_no_case(cluster, tmp_path: Path) -> None:

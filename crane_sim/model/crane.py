@@ -320,9 +320,8 @@ class CraneModel:
             }  # fmt: skip
         inputs = {}
         for item in self.inputs:
-            revolute = self.roles.joint(item.joint).type == "revolute"
             entry: dict[str, Any] = {
-                "joint": item.joint, "unit": "N m" if revolute or item.is_winch else "N",
+                "joint": item.joint, "unit": self.roles.input_unit(item),
                 "limit": self.input_limits[item.name], "source": item.source,
             }  # fmt: skip
             if item.is_winch:

@@ -106,6 +106,10 @@ class CraneRoles:
     def joint(self, name: str) -> UrdfJoint:
         return self.urdf.joints[name]
 
+    def input_unit(self, item: CraneInput) -> str:
+        """The SI unit of an input: "N m" for a torque (a revolute joint's, a winch's), else "N"."""
+        return "N m" if item.is_winch or self.joint(item.joint).type == "revolute" else "N"
+
     def winch(self) -> CraneInput | None:
         """The one winch input, None without a winch (several winches: see check_overrides)."""
         winches = [i for i in self.inputs if i.is_winch]

@@ -22,8 +22,17 @@ from crane_sim.checks import one_line
 from crane_sim.errors import ScenarioError
 from crane_sim.io.scenario import Scenario, override_scenario
 from crane_sim.studies.spec import Sweep, format_value
+from crane_sim.studies.worker import InputFigures
 
-__all__ = ["MAX_CASES", "Case", "case_scenario", "check_size", "iter_cases", "validate_cases"]
+__all__ = [
+    "MAX_CASES",
+    "Case",
+    "case_scenario",
+    "check_size",
+    "iter_cases",
+    "sweep_inputs",
+    "validate_cases",
+]
 
 MAX_CASES = 10_000
 """Sweeps with more cases are refused unless ``--max-cases`` (``max_cases``) allows them: about
@@ -122,3 +131,30 @@ def validate_cases(sweep: Sweep, max_cases: int | None = None) -> int:
         except ScenarioError as exc:
             raise ScenarioError(f"case {case_id}: {one_line(str(exc))}") from exc
     return count
+
+
+def sweep_inputs(sweep: Sweep) -> tuple[InputFigures, ...]:
+    """The inputs of every crane the sweep's cases run, in order of first use (sweep.csv's input
+    columns): the base scenario's crane and each one a [grid] of ``crane.*`` keys makes (the
+    URDF, the load link, the input map). A [sample] draws numbers, which name no other input.
+
+    Raises:
+        ScenarioError: a crane of the grid is not valid (the message names the grid's values).
+    """
+    from crane_sim.model.roles import crane_roles
+
+    keys = [key for key in sweep.grid_keys if key.startswith("crane.")]
+    values = [dict(sweep.grid)[key] for key in keys]
+    found: dict[InputFigures, None] = {}
+    for point in itertools.product(*values):
+        crane = sweep.base.crane
+        if keys:
+            chosen = dict(zip(keys, point, strict=True))
+            try:
+                crane = override_scenario(sweep.base, chosen, sweep.derived).crane
+            except ScenarioError as exc:
+                where = ",".join(f"{k}={format_value(v)}" for k, v in chosen.items())
+                raise ScenarioError(f"grid {where}: {one_line(str(exc))}") from exc
+        roles = crane_roles(crane.urdf, crane.load_link, crane.inputs)
+        found.update(dict.fromkeys(InputFigures(i.name, roles.input_unit(i)) for i in roles.inputs))
+    return tuple(found)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from crane_sim.studies.worker import failure_reason
+from crane_sim.studies.worker import LIMIT_USE, failure_reason, inputs_in
 
 __all__ = [
     "PERCENTILES",
@@ -67,42 +67,38 @@ def _scaled(
     return value
 
 
-def _peak_abs(low: str, high: str) -> Callable[[Row], float | None]:
-    def value(row: Row) -> float | None:
-        ends = [_number(row.get(c, "")) for c in (low, high)]
-        return None if None in ends else max(abs(e) for e in ends if e is not None)
-
-    return value
-
-
 def _limit(key: str) -> Callable[[Row], float | None]:
     def value(row: Row) -> float | None:
-        text = row.get("limit_use", "")
+        text = row.get(LIMIT_USE, "")
         return json.loads(text).get(key) if text else None
 
     return value
 
 
-BASE_MERITS = (
+ERROR_MERITS = (
     Merit("max |ex|", "mm", _scaled("max_abs_ex_m", 1e3)),
     Merit("max |ey|", "mm", _scaled("max_abs_ey_m", 1e3)),
     Merit("max |ez|", "mm", _scaled("max_abs_ez_m", 1e3)),
     Merit("max |e|", "mm", _scaled("max_abs_e_m", 1e3)),
     Merit("final |e|", "mm", _scaled("final_abs_e_m", 1e3)),
-    Merit("peak |M_b|", "N·m", _scaled("peak_abs_M_b_Nm")),
-    Merit("peak |F|", "N", _scaled("peak_abs_F_N")),
-    Merit("peak |M_w|", "N·m", _peak_abs("M_w_min_Nm", "M_w_max_Nm")),
 )
-"""The figures of merit every sweep reports (limit uses are added where the runs have limits)."""
+"""The load errors every sweep reports (then the input peaks and, where the runs have limits,
+the limit uses)."""
 
 
 def merits(rows: Sequence[Row]) -> list[Merit]:
-    """BASE_MERITS, then ``use of <limit>`` (peak / bound; margin = 1 − use) for each limit seen."""
+    """ERROR_MERITS, ``peak |<input>|`` for each input of the rows' crane(s) (the rotary crane:
+    peak |M_b|, |F|, |M_w|), then ``use of <limit>`` (peak / bound; margin = 1 − use) for each
+    limit seen."""
+    inputs = inputs_in(rows[0]) if rows else []
+    peaks = [
+        Merit(f"peak |{i.name}|", i.unit.replace(" ", "·"), _scaled(i.peak_column)) for i in inputs
+    ]
     keys: dict[str, None] = {}
     for row in rows:
-        if row.get("limit_use"):
-            keys.update(dict.fromkeys(json.loads(row["limit_use"])))
-    return [*BASE_MERITS, *(Merit(f"use of {key}", "1", _limit(key)) for key in keys)]
+        if row.get(LIMIT_USE):
+            keys.update(dict.fromkeys(json.loads(row[LIMIT_USE])))
+    return [*ERROR_MERITS, *peaks, *(Merit(f"use of {key}", "1", _limit(key)) for key in keys)]
 
 
 @dataclass(frozen=True)

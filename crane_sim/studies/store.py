@@ -151,11 +151,15 @@ class PartStore:
         return None if folder is None else read_run(folder)
 
     def append(self, row: dict[str, Any], results: Results | None = None) -> None:
-        """Keep one finished case: its folder first (when given), then its row, flushed."""
+        """Keep one finished case: its folder first (when given), then its row, flushed.
+
+        A column the row lacks is left empty (a figure of another crane's input, in a sweep over
+        several cranes).
+        """
         case_id = str(row["case"])
         if results is not None:
             results.write(self.folder / CASES_DIR / case_folder_name(case_id))
-        cells = [cell(row[c]) for c in self.columns]
+        cells = [cell(row.get(c)) for c in self.columns]
         self._writer.writerow(cells)
         self._csv.flush()
         self.rows[case_id] = dict(zip(self.columns, cells, strict=True))

@@ -14,9 +14,12 @@ output folder, writes it all or nothing at the end::
 
 sweep.csv's columns: ``case``, the grid keys, the sampled keys (a vector key as ``key[0]``,
 ``key[1]``, ...), ``status`` ("ok" / "failed at t = ... s: ..."), ``failure_time_s``, the
-figures of merit of :data:`~crane_sim.studies.worker.FIGURE_COLUMNS`, ``samples``, then the timings
-(controller step p50 / p99 in µs, the case's CPU and wall time on its worker): every column but the timings is the same,
-bit for bit, however and wherever the sweep ran.
+figures of merit (:func:`~crane_sim.studies.worker.figure_columns`: the load errors, then per input
+of the crane(s) ``peak_abs_<input>_<unit>`` and ``<input>_min_<unit>``, ``<input>_max_<unit>`` —
+the rotary crane's ``peak_abs_M_b_Nm``, ``peak_abs_F_N``, ``M_w_min_Nm``, ... —, ``limit_use``),
+``samples``, then the timings (controller step p50 / p99 in µs, the case's CPU and wall time on
+its worker): every column but the timings is the same, bit for bit, however and wherever the
+sweep ran.
 """
 
 from __future__ import annotations
@@ -37,7 +40,13 @@ from crane_sim.errors import CraneSimError
 from crane_sim.io.folders import check_output_folder, claim_folder, staged_folder
 from crane_sim.io.results import Results
 from crane_sim.io.scenario import Scenario
-from crane_sim.studies.cases import Case, case_scenario, iter_cases, validate_cases
+from crane_sim.studies.cases import (
+    Case,
+    case_scenario,
+    iter_cases,
+    sweep_inputs,
+    validate_cases,
+)
 from crane_sim.studies.engine import ClusterError, dask_cluster, run_cases
 from crane_sim.studies.report import (
     Row,
@@ -48,7 +57,15 @@ from crane_sim.studies.report import (
 )
 from crane_sim.studies.spec import Sweep, format_value, jsonable
 from crane_sim.studies.store import CASES_DIR, PartStore, case_folder_name, partial_folder
-from crane_sim.studies.worker import FIGURE_COLUMNS, CaseOutcome, CaseTask
+from crane_sim.studies.worker import (
+    ERROR_COLUMNS,
+    LIMIT_USE,
+    CaseOutcome,
+    CaseTask,
+    figure_columns,
+    input_columns,
+    inputs_in,
+)
 
 __all__ = [
     "CSV_NAME",
@@ -123,11 +140,11 @@ class CaseResult:
         return float(self.row["wall_time_s"])
 
     def figures(self) -> dict[str, float | str | None]:
-        """FIGURE_COLUMNS -> value (floats; ``limit_use`` as its JSON text; None where empty)."""
+        """Figure of merit -> value (floats; ``limit_use`` as its JSON text; None where empty)."""
         out: dict[str, float | str | None] = {}
-        for column in FIGURE_COLUMNS:
+        for column in (*ERROR_COLUMNS, *input_columns(inputs_in(self.row)), LIMIT_USE):
             cell = self.row[column]
-            out[column] = None if cell == "" else (cell if column == "limit_use" else float(cell))
+            out[column] = None if cell == "" else (cell if column == LIMIT_USE else float(cell))
         return out
 
 
@@ -193,14 +210,15 @@ def sweep_columns(sweep: Sweep) -> list[str]:
         *sample_columns(sweep),
         "status",
         "failure_time_s",
-        *FIGURE_COLUMNS,
+        *figure_columns(sweep_inputs(sweep)),
         "samples",
         *TIMING_COLUMNS,
     ]
 
 
 def case_row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
-    """The sweep.csv row of a finished case (values, not yet cells)."""
+    """The sweep.csv row of a finished case (values, not yet cells; the figures of its own crane's
+    inputs only, another crane's input columns stay empty)."""
     row: dict[str, Any] = {"case": case.case_id}
     row.update((key, case.values[key]) for key in sweep.grid_keys)
     if sweep.sample is not None:

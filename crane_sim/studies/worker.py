@@ -15,6 +15,7 @@ import json
 import math
 import re
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,15 +27,20 @@ from crane_sim.io.results import Results
 from crane_sim.io.scenario import Scenario
 
 __all__ = [
-    "FIGURE_COLUMNS",
+    "ERROR_COLUMNS",
+    "LIMIT_USE",
     "CaseOutcome",
     "CaseTask",
+    "InputFigures",
     "case_figures",
     "failure_reason",
+    "figure_columns",
+    "input_columns",
+    "inputs_in",
     "run_case",
 ]
 
-FIGURE_COLUMNS = (
+ERROR_COLUMNS = (
     "max_abs_ex_m",
     "max_abs_ey_m",
     "max_abs_ez_m",
@@ -43,15 +49,59 @@ FIGURE_COLUMNS = (
     "final_ey_m",
     "final_ez_m",
     "final_abs_e_m",
-    "peak_abs_M_b_Nm",
-    "peak_abs_F_N",
-    "M_w_min_Nm",
-    "M_w_max_Nm",
-    "limit_use",
 )
-"""Figures of merit of a case (SI units): max |e| per axis and of the norm, the final error per
-axis and its norm, the input peaks applied, and ``limit_use``: each limit's peak use (peak /
-bound, from summary.json's "limits" where the scenario has limits) as a JSON object."""
+"""The load error figures of a case [m]: max |e| per axis and of the norm, the final error per
+axis and its norm (closed-loop runs; empty otherwise)."""
+LIMIT_USE = "limit_use"
+"""Each limit's peak use (peak / bound, from summary.json's "limits" where the scenario has
+limits) as a JSON object."""
+_UNIT_TAGS = {"N m": "Nm", "N": "N"}
+_PEAK_COLUMN = re.compile(r"^peak_abs_(?P<name>.+)_(?P<tag>Nm|N)$")
+
+
+@dataclass(frozen=True)
+class InputFigures:
+    """The figures of merit of one input u_i, named after it and its SI unit.
+
+    Attributes:
+        name: the input's name (the crane's [crane.inputs] or the URDF's transmissions).
+        unit: "N m" (a torque: a revolute joint's or a winch's) or "N" (a force).
+    """
+
+    name: str
+    unit: str
+
+    @property
+    def peak_column(self) -> str:
+        """``peak_abs_<name>_<unit>``: max |u_i| [unit] (the rotary crane: ``peak_abs_M_b_Nm``)."""
+        return f"peak_abs_{self.name}_{_UNIT_TAGS[self.unit]}"
+
+    @property
+    def range_columns(self) -> tuple[str, str]:
+        """``<name>_min_<unit>``, ``<name>_max_<unit>``: the range of u_i (a winch's holds the
+        load's weight, M_w = -m g r_w at rest)."""
+        tag = _UNIT_TAGS[self.unit]
+        return f"{self.name}_min_{tag}", f"{self.name}_max_{tag}"
+
+
+def input_columns(inputs: Sequence[InputFigures]) -> tuple[str, ...]:
+    """The input columns of sweep.csv: every input's peak, then every input's min and max."""
+    ranges = (column for item in inputs for column in item.range_columns)
+    return (*(item.peak_column for item in inputs), *ranges)
+
+
+def figure_columns(inputs: Sequence[InputFigures]) -> tuple[str, ...]:
+    """The figures of merit of a sweep over cranes with ``inputs``, in sweep.csv order: the load
+    errors, the inputs, the limit uses (the rotary crane's inputs give today's
+    ``peak_abs_M_b_Nm``, ``peak_abs_F_N``, ``M_w_min_Nm``, ``M_w_max_Nm`` and the rest)."""
+    return (*ERROR_COLUMNS, *input_columns(inputs), LIMIT_USE)
+
+
+def inputs_in(columns: Iterable[str]) -> list[InputFigures]:
+    """The inputs whose peak columns are among ``columns`` (a sweep.csv header), in order."""
+    units = {tag: unit for unit, tag in _UNIT_TAGS.items()}
+    found = (_PEAK_COLUMN.match(column) for column in columns)
+    return [InputFigures(m["name"], units[m["tag"]]) for m in found if m is not None]
 
 
 @dataclass(frozen=True)
@@ -72,7 +122,7 @@ class CaseOutcome:
         index, case_id: of the case.
         status: "ok", "failed at t = 0.16 s: <message>" or "failed: <message>".
         failure_time: time [s] the case stopped at, or None.
-        figures: FIGURE_COLUMNS -> value (None where the run has no such figure).
+        figures: figure column -> value, for the case's crane (see :func:`case_figures`).
         samples: number of time samples computed (0 if none).
         controller_step_us: p50 and p99 of the controller step [µs], or None (open loop).
         wall_time: seconds the case took on its worker.
@@ -110,9 +160,17 @@ def _limit_use(summary: dict[str, Any]) -> str | None:
     return json.dumps(use, separators=(",", ":"), allow_nan=False) if use else None
 
 
+def summary_inputs(summary: dict[str, Any]) -> list[InputFigures]:
+    """The inputs of a run's crane, from its summary (none without one)."""
+    crane = summary.get("crane", {}).get("inputs", {})
+    return [InputFigures(name, item["unit"]) for name, item in crane.items()]
+
+
 def case_figures(summary: dict[str, Any]) -> dict[str, Any]:
-    """The FIGURE_COLUMNS of a run's summary (None where it has no such figure)."""
-    out: dict[str, Any] = dict.fromkeys(FIGURE_COLUMNS)
+    """The figures of merit of a run's summary, for its crane's inputs (None where it has no such
+    figure: a failed case's, the load errors of an open-loop run)."""
+    inputs = summary_inputs(summary)
+    out: dict[str, Any] = dict.fromkeys(figure_columns(inputs))
     loop = summary.get("closed_loop")
     if loop is not None:
         final = [loop["final_error_m"][axis] for axis in "xyz"]
@@ -121,15 +179,13 @@ def case_figures(summary: dict[str, Any]) -> dict[str, Any]:
             out[f"final_e{axis}_m"] = value
         out["max_abs_e_m"] = loop["max_error_norm_m"]
         out["final_abs_e_m"] = math.hypot(*final)
-    inputs = summary.get("inputs", {})
-    for column, name in (
-        ("peak_abs_M_b_Nm", "peak_abs_M_b"),
-        ("peak_abs_F_N", "peak_abs_F"),
-        ("M_w_min_Nm", "M_w_min"),
-        ("M_w_max_Nm", "M_w_max"),
-    ):
-        out[column] = inputs.get(name)
-    out["limit_use"] = _limit_use(summary)
+    figures = summary.get("inputs", {})
+    for item in inputs:
+        low, high = item.range_columns
+        out[item.peak_column] = figures.get(f"peak_abs_{item.name}")
+        out[low] = figures.get(f"{item.name}_min")
+        out[high] = figures.get(f"{item.name}_max")
+    out[LIMIT_USE] = _limit_use(summary)
     return out
 
 
