@@ -102,10 +102,10 @@ folder at DIR is replaced only when the new run succeeded and only if it holds n
 that run wrote (.crane-sim.json lists it); DIR is checked before solving."""
 
 VALIDATE_DESCRIPTION = """\
-Load and validate a scenario without running it: every key and value, the load path (start and
-target below the girder plane, clear of the tower axis) and that the time step divides the
-duration into whole steps, and that the crane can follow the path (the closed form checks rope
-tension, the reach of trolley and rope and the joint limits). Prints 'OK: <name> — <description>'
+Load and validate a scenario without running it: every key and value, the load path (below the
+plane the crane's rope hangs from; the rotary crane's clear of its tower) and that the time step
+divides the duration into whole steps, and that the crane can follow the path (the closed form
+checks rope tension, the reach of trolley and rope and the joint limits). Prints 'OK: <name> — <description>'
 and the trajectory and solver settings."""
 
 PLAN_DESCRIPTION = """\

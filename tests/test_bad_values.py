@@ -22,6 +22,7 @@ from crane_sim.control.wind import GustWind, TableWind
 from crane_sim.errors import CraneSimError, ScenarioError
 from crane_sim.io import size
 from crane_sim.io.scenario import (
+    SITE_KEYS,
     ControlSpec,
     PlantSpec,
     Scenario,
@@ -104,6 +105,8 @@ def _numeric_keys() -> list[str]:
     for table, cls in tables.items():
         hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
+            if table == "trajectory" and f.name in SITE_KEYS:
+                continue  # the crane's (TrajectorySpec.on_crane), no key of the file
             hint = str(hints[f.name])
             if any(kind in hint for kind in ("float", "int")):
                 star = ".*" if "Mapping" in hint else ""

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_own_crane import GANTRY_SCENARIO
+from test_own_crane import GANTRY_SCENARIO, MY_GANTRY
 from test_planners import COARSE
 
 from crane_sim.cli import main
+from crane_sim.errors import ScenarioError
 from crane_sim.io.planned import planned_scenario
 from crane_sim.io.results import Results
 from crane_sim.io.scenario import Scenario, load_scenario
@@ -106,3 +107,39 @@ def test_the_users_gantry_is_planned_by_its_own_names(own_scenario, tmp_path, ca
     assert optimal.duration < 0.9 * plan["duration"]
     uses = check_planned_run(run(planned_scenario(planned, optimal)), ceiling=0.99)
     assert uses["speeds.cart"] > 0.99
+
+
+def test_a_gantry_whose_rails_are_8_m_up_plans_below_them(own_scenario, tmp_path) -> None:
+    """The user's gantry with its world frame on the floor (the rails 8 m up): the load path must
+    lie below the rails, not below z = 0, and is planned and followed there."""
+    urdf = tmp_path / "lifted.urdf"
+    text = MY_GANTRY.read_text(encoding="utf-8")
+    joint = '<joint name="bridge" type="prismatic">'
+    urdf.write_text(text.replace(joint, joint + '<origin xyz="0 0 8"/>'), encoding="utf-8")
+    lifted = load_scenario(own_scenario).with_overrides(
+        **{"crane.urdf": str(urdf), "trajectory.start": [4.0, 3.0, 3.0],
+           "trajectory.target": [12.0, 8.0, 6.0], "solver.method": "bdf4"}
+    )  # fmt: skip
+    assert (lifted.trajectory.ceiling, lifted.trajectory.min_radius) == (8.0, 0.0)
+    with pytest.raises(
+        ScenarioError, match=r"trajectory.target must lie strictly below .* z = 8 m"
+    ):
+        lifted.with_overrides(**{"trajectory.target": [12.0, 8.0, 8.0]})
+    crane = CraneModel.from_parameters(lifted.crane)
+    limits = resolve_limits(lifted.limits, crane.system)
+    plan = plan_profile(FlatMap(crane.system), lifted.trajectory.path(), limits)
+    results = run(planned_scenario(lifted, plan))
+    check_planned_run(results)
+    assert results["hoist"][0] == pytest.approx(5.0, abs=1e-12)  # 8 m rails, load at z = 3 m
+    weight = 250.0 * 9.81  # the URDF's hook load, held at rest by M_w = -m g r_w
+    assert results["tension"][0] == pytest.approx(weight, rel=1e-12)
+    assert results["M_w"][0] == pytest.approx(-weight * 0.15, rel=1e-12)
+
+
+def test_only_the_rotary_crane_keeps_its_load_off_the_tower_axis() -> None:
+    near_axis = {"trajectory.start": [0.3, 0.2, -5.0], "trajectory.target": [6.0, 4.0, -3.0]}
+    gantry = load_scenario("gantry_line").with_overrides(**near_axis)  # no tower: no clearance
+    assert gantry.trajectory.start == (0.3, 0.2, -5.0)
+    rotary = load_scenario("maneuver2_line")
+    with pytest.raises(ScenarioError, match=r"0\.36.* m from the tower axis .* min_radius = 0\.5"):
+        rotary.with_overrides(**near_axis)

@@ -168,6 +168,33 @@ def test_sweep_csv_names_the_inputs_of_its_cranes(tmp_path: Path) -> None:
     ]  # fmt: skip
 
 
+GANTRY_PLANT = {  # a [plant] override of the real crane -> the value it sets in the plant's model
+    "load_mass": "load_mass", "trolley_mass": "trolley_mass", "bridge_mass": "bridge_mass",
+    "gravity": "gravity", "winch_radius": "M_w.winch_radius", "winch_inertia": "M_w.winch_inertia",
+    "bridge_damping": "damping.bridge", "trolley_damping": "damping.trolley",
+}  # fmt: skip
+
+
+def test_every_plant_override_of_the_gantry_can_be_sampled(tmp_path: Path) -> None:
+    """A [sample] of the real crane's inertial, winch and damping values reaches the plant's model
+    of every case (the control model keeps the URDF's)."""
+    base = SCENARIOS / "gantry_wind.toml"
+    model = crane_sim.runner.plant_crane(replace(load_scenario(base), plant=None)).values
+    lines = [f'base = "{base}"', "[sample]", "count = 3", "seed = 5"]
+    for key, value in GANTRY_PLANT.items():
+        nominal = model[value].value or 10.0
+        lines.append(f'"plant.{key}" = {{ dist = "uniform", low = {0.8 * nominal}, high = '
+                     f"{1.2 * nominal} }}")  # fmt: skip
+    path = tmp_path / "plant.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    sweep = load_sweep(path)
+    for case in iter_cases(sweep):
+        values = crane_sim.runner.plant_crane(case_scenario(sweep, case)).values
+        for key, value in GANTRY_PLANT.items():
+            assert values[value].value == case.values[f"plant.{key}"]
+            assert values[value].source == f"scenario (plant.{key})"
+
+
 def test_same_seed_same_sample_other_seed_other_sample(tmp_path: Path) -> None:
     def drawn(body: str) -> list[dict]:
         sweep = load_sweep(sweep_file(tmp_path / str(abs(hash(body))), body))

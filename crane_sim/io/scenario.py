@@ -23,7 +23,7 @@ import copy
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,15 +52,17 @@ from crane_sim.model.parameters import (
     CraneParameters,
     InputSpec,
 )
-from crane_sim.model.roles import check_overrides, crane_roles
+from crane_sim.model.roles import CraneRoles, check_overrides, crane_roles
 from crane_sim.model.shipped import shipped_folder
 from crane_sim.plan.limits import Limits
+from crane_sim.plan.paths import TOWER_CLEARANCE
 
 __all__ = [
     "CONTROL_MODES",
     "DERIVED_KEYS",
     "SCENARIOS_DIR",
     "SCENARIO_TABLES",
+    "SITE_KEYS",
     "SOLVER_METHODS",
     "TRAJECTORY_KINDS",
     "ControlSpec",
@@ -69,6 +71,7 @@ __all__ = [
     "SolverSpec",
     "TrajectorySpec",
     "check_dotted_key",
+    "crane_site",
     "derived_keys",
     "load_scenario",
     "overridden_data",
@@ -109,6 +112,12 @@ class TrajectorySpec:
         times: the time of each point [s], from 0, increasing.
         file: the CSV file the table was read from (absolute), or None.
         node_spacing: longest time between the fitted spline's nodes of a table [s].
+        ceiling: height z [m] of the plane the rope hangs from, which the path's points must lie
+            below; min_radius: the clearance [m] of a line or cylindrical path from the world z
+            axis. Both are the crane's, not keys of the file: unchecked (inf, 0) until
+            :class:`Scenario` sets them from its URDF (the rotary crane's girder plane z = 0 and
+            tower, 0.5 m; a gantry's rail height and no clearance; ``math.inf`` where the
+            suspension point changes height).
     """
 
     kind: str = "cylindrical"
@@ -120,6 +129,8 @@ class TrajectorySpec:
     times: tuple[float, ...] | None = None
     file: Path | None = None
     node_spacing: float = 1.0
+    ceiling: float = field(default=math.inf, compare=False)  # the crane's, not the path's
+    min_radius: float = field(default=0.0, compare=False)
 
     def __post_init__(self) -> None:
         choice(self.kind, "trajectory.kind", TRAJECTORY_KINDS)
@@ -182,9 +193,18 @@ class TrajectorySpec:
         from crane_sim.plan.paths import make_path
 
         return make_path(
-            self.kind, self.start, self.target, self.duration, self.accel_time,
+            self.kind, self.start, self.target, self.duration, self.accel_time, self.min_radius,
             points=self.points, times=self.times, node_spacing=self.node_spacing,
+            ceiling=self.ceiling,
         )  # fmt: skip
+
+    def on_crane(self, roles: CraneRoles) -> TrajectorySpec:
+        """This path on the crane of ``roles``: below its suspension plane, clear of its tower
+        (checked again when they differ from this spec's)."""
+        site = crane_site(roles)
+        if all(getattr(self, key) == value for key, value in site.items()):
+            return self
+        return replace(self, **site)
 
     def _validate_path(self) -> None:
         """Let the trajectory module check the path itself (reach, distance from the tower ...)."""
@@ -216,6 +236,15 @@ class TrajectorySpec:
         if "file" in out:
             out["file"] = str(out["file"])
         return _plain(out)
+
+
+def crane_site(roles: CraneRoles) -> dict[str, float]:
+    """TrajectorySpec's ``ceiling`` and ``min_radius`` for the crane of ``roles``."""
+    height = roles.suspension_height
+    return {
+        "ceiling": math.inf if height is None else height,
+        "min_radius": TOWER_CLEARANCE if roles.tower else 0.0,
+    }
 
 
 @dataclass(frozen=True)
@@ -396,8 +425,9 @@ class Scenario:
                 "control.mode = 'hybrid' needs an inverse model to advance in the loop: "
                 "solver.method must be one of bdf1 … bdf5, got 'flat'"
             )
+        roles = crane_roles(self.crane.urdf, self.crane.load_link, self.crane.inputs)
+        object.__setattr__(self, "trajectory", self.trajectory.on_crane(roles))
         if self.plant is not None:  # the plant's overrides must fit the crane too
-            roles = crane_roles(self.crane.urdf, self.crane.load_link, self.crane.inputs)
             check_overrides(roles, self.plant.overrides(), "plant", self.crane.overrides())
         if self.source is not None:
             if not isinstance(self.source, str | Path):
@@ -579,7 +609,9 @@ TOP_LEVEL_KEYS = (
     "name", "description", "crane", "trajectory", "solver", "control", "plant", "limits"
 )  # fmt: skip
 CRANE_KEYS = CraneParameters.keys()
-TRAJECTORY_KEYS = tuple(f.name for f in fields(TrajectorySpec))
+SITE_KEYS = ("ceiling", "min_radius")
+"""TrajectorySpec fields that come from the crane (TrajectorySpec.on_crane), not from the file."""
+TRAJECTORY_KEYS = tuple(f.name for f in fields(TrajectorySpec) if f.name not in SITE_KEYS)
 LIMITS_KEYS = tuple(f.name for f in fields(Limits))
 TRAJECTORY_KIND_KEYS = {
     "line": ("kind", "start", "target", "duration", "accel_time"),
@@ -677,7 +709,9 @@ def _read_table_file(raw: Any, base_dir: Path) -> tuple[Path, list[float], list[
     return path, cols["t"].tolist(), points.tolist()
 
 
-def _parse_trajectory(table: dict[str, Any] | None, base_dir: Path) -> TrajectorySpec:
+def _parse_trajectory(
+    table: dict[str, Any] | None, base_dir: Path, site: Mapping[str, float]
+) -> TrajectorySpec:
     table = _without_none(table or {})
     check_keys(table, "trajectory", TRAJECTORY_KEYS)
     kind = choice(table.get("kind", "cylindrical"), "trajectory.kind", TRAJECTORY_KINDS)
@@ -709,7 +743,7 @@ def _parse_trajectory(table: dict[str, Any] | None, base_dir: Path) -> Trajector
                 'trajectory.kind = "table" needs trajectory.times and trajectory.points, or '
                 "trajectory.file (a CSV file with columns t, x, y, z)"
             )
-    return TrajectorySpec(**table)
+    return TrajectorySpec(**table, **site)
 
 
 def _parse_limits(table: dict[str, Any] | None) -> Limits | None:
@@ -800,11 +834,13 @@ def parse_scenario(
     scenario_name = data.get("name", name)
     description = data.get("description", "")
     check_name_and_description(scenario_name, description)  # before parsing the tables
+    crane = _parse_crane(sub_table(data, "crane", "crane"), base_dir)
+    site = crane_site(crane_roles(crane.urdf, crane.load_link, crane.inputs))
     return Scenario(
         name=scenario_name,
         description=description,
-        crane=_parse_crane(sub_table(data, "crane", "crane"), base_dir),
-        trajectory=_parse_trajectory(sub_table(data, "trajectory", "trajectory"), base_dir),
+        crane=crane,
+        trajectory=_parse_trajectory(sub_table(data, "trajectory", "trajectory"), base_dir, site),
         solver=_parse_solver(sub_table(data, "solver", "solver")),
         control=_parse_control(sub_table(data, "control", "control")),
         plant=_parse_plant(sub_table(data, "plant", "plant")),

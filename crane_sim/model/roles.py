@@ -83,6 +83,12 @@ class CraneRoles:
         inputs: the control inputs, in order.
         rope_offset: the load's distance from the suspension point at hoist = 0 [m], so the rope
             is hoist + rope_offset long.
+        suspension_height: z of the rope's suspension point [m] where the carriers keep it at
+            one height (each moves it horizontally: a prismatic joint along a horizontal axis, a
+            revolute one about a vertical axis: the rotary crane's girder plane z = 0, a gantry's
+            rails), else None.
+        tower: True when the first carrier turns about the world z axis (the rotary crane's
+            tower), which a load path must keep clear of.
     """
 
     urdf: UrdfFile
@@ -93,6 +99,8 @@ class CraneRoles:
     hoist: str
     inputs: tuple[CraneInput, ...]
     rope_offset: float
+    suspension_height: float | None
+    tower: bool
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -370,6 +378,27 @@ def _check_geometry(urdf: UrdfFile, model: pin.Model, movable: list[UrdfJoint], 
     return offset
 
 
+def _site(
+    model: pin.Model, carriers: list[UrdfJoint], hoist: UrdfJoint
+) -> tuple[float | None, bool]:
+    """(suspension_height, tower) of :class:`CraneRoles`, from the carriers' axes at q = 0."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    vertical = [abs(float(_world_axis(model, data, joint)[2])) for joint in carriers]
+    level = all(
+        v >= 1.0 - GEOMETRY_TOL if joint.type == "revolute" else v <= GEOMETRY_TOL
+        for joint, v in zip(carriers, vertical, strict=True)
+    )
+    origin = data.oMi[model.getJointId(carriers[0].name)].translation
+    tower = (
+        carriers[0].type == "revolute"
+        and vertical[0] >= 1.0 - GEOMETRY_TOL
+        and float(np.hypot(origin[0], origin[1])) <= GEOMETRY_TOL
+    )
+    height = float(data.oMi[model.getJointId(hoist.name)].translation[2])
+    return (height if level else None), tower
+
+
 @lru_cache(maxsize=64)
 def _roles(
     urdf_path: Path, stamp: tuple[int, int], load_link: str, specs: tuple[InputSpec, ...] | None
@@ -388,9 +417,11 @@ def _roles(
     _check_columns(coordinates, inputs, where)
     model = pinocchio_model(urdf)
     offset = _check_geometry(urdf, model, movable, load_link)
+    height, tower = _site(model, movable[:2], movable[4])
     return CraneRoles(
         urdf=urdf, model=model, load_link=load_link, carriers=carriers, swings=swings,
-        hoist=movable[4].name, inputs=inputs, rope_offset=offset,
+        hoist=movable[4].name, inputs=inputs, rope_offset=offset, suspension_height=height,
+        tower=tower,
     )  # fmt: skip
 
 

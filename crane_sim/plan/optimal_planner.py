@@ -23,6 +23,7 @@ re-solves, the ``profile`` plan is returned and the statistics say why (``fallba
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -211,6 +212,7 @@ def plan_optimal(
     guess = TimedSpline(
         points=tuple(map(tuple, planned.reference(nodes * planned.duration)[0].T)),
         times=tuple(nodes * planned.duration),
+        ceiling=math.inf,  # points of the profile plan, in reach
     )
     fixed_points = np.array(guess.points).T[:, fixed]
     samples = np.linspace(0.0, 1.0, options.intervals * options.samples_per_interval + 1)

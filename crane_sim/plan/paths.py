@@ -44,6 +44,9 @@ PATH_KINDS: tuple[str, ...] = ("line", "cylindrical", "waypoints", "table")
 MAX_ORDER = 4
 
 #: Angle tolerance [rad] below which a target opposite the start (|phi_f - phi_0| = pi) is rejected.
+TOWER_CLEARANCE = 0.5
+"""[m] The default clearance of a line or cylindrical path from the world z axis, the rotary
+crane's tower (a crane without a tower has none: see TrajectorySpec.on_crane)."""
 OPPOSITE_TOL = 1e-9
 
 # p(x) = 7 x^5 - 14 x^6 + 10 x^7 - 5/2 x^8, x = t / tau_0: phase I of eq. (6.2) is
@@ -85,8 +88,9 @@ def _positive_finite(name: str, value: object) -> float:
     return v
 
 
-def _point(name: str, value: object) -> tuple[float, float, float]:
-    """Validate a load position [x, y, z] strictly below the girder plane z = 0."""
+def _point(name: str, value: object, ceiling: float = 0.0) -> tuple[float, float, float]:
+    """Validate a load position [x, y, z] strictly below the plane z = ``ceiling`` the rope hangs
+    from (the rotary crane's girder plane z = 0; ``math.inf``: not checked)."""
     if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
         raise TrajectoryError(f"{name} must be 3 finite numbers [x, y, z] in m, got {_fmt(value)}")
     items = list(value)
@@ -95,9 +99,10 @@ def _point(name: str, value: object) -> tuple[float, float, float]:
     x, y, z = (float(v) for v in items)
     if not all(math.isfinite(v) for v in (x, y, z)):
         raise TrajectoryError(f"{name} must be 3 finite numbers [x, y, z] in m, got {_fmt(value)}")
-    if z >= 0.0:
+    if z >= ceiling:
         raise TrajectoryError(
-            f"{name} must lie strictly below the girder plane z = 0 (z < 0), got {_fmt(value)}"
+            f"{name} must lie strictly below the plane the rope hangs from, z = {ceiling:g} m "
+            f"(z < {ceiling:g}), got {_fmt(value)}"
         )
     return (x, y, z)
 
@@ -214,16 +219,21 @@ def _check_profile(profile: object) -> RestToRestProfile:
 
 @dataclass(frozen=True)
 class _RestToRestPath:
-    """Start, target, profile and tower clearance shared by both path kinds (validated here)."""
+    """Start, target, profile and tower clearance shared by both path kinds (validated here).
+
+    ``ceiling`` is the height z [m] of the plane the rope hangs from (the rotary crane's girder
+    plane, 0), which start and target must lie below.
+    """
 
     start: tuple[float, float, float]
     target: tuple[float, float, float]
     profile: RestToRestProfile
-    min_radius: float = 0.5
+    min_radius: float = TOWER_CLEARANCE
+    ceiling: float = 0.0
 
     def __post_init__(self) -> None:
-        start = _point("trajectory.start", self.start)
-        target = _point("trajectory.target", self.target)
+        start = _point("trajectory.start", self.start, self.ceiling)
+        target = _point("trajectory.target", self.target, self.ceiling)
         _check_profile(self.profile)
         rmin = _min_radius(self.min_radius)
         object.__setattr__(self, "start", start)
@@ -459,11 +469,12 @@ def make_path(
     target: Sequence[float],
     duration: float,
     accel_time: float,
-    min_radius: float = 0.5,
+    min_radius: float = TOWER_CLEARANCE,
     *,
     points: Sequence[Sequence[float]] | None = None,
     times: Sequence[float] | None = None,
     node_spacing: float = 1.0,
+    ceiling: float = 0.0,
 ):
     """Build the reference load trajectory of a ``[trajectory]`` scenario table.
 
@@ -479,6 +490,9 @@ def make_path(
         points: the waypoints or table positions [m] (waypoints, table).
         times: the time of each point [s] (table; optional for waypoints).
         node_spacing: longest time between the nodes of a table's fitted spline [s].
+        ceiling: height z [m] of the plane the rope hangs from, which every given point must lie
+            below (the rotary crane's girder plane, 0; ``math.inf`` for a crane whose suspension
+            point changes height).
 
     Returns:
         A path with ``reference(t)`` (5, 3, N), ``duration``, ``waypoints`` and ``with_duration``.
@@ -494,13 +508,14 @@ def make_path(
     if kind == "table":
         if points is None or times is None:
             raise TrajectoryError('trajectory.kind = "table" needs trajectory.times and .points')
-        return splines.fit_table(times, points, node_spacing)
+        return splines.fit_table(times, points, node_spacing, ceiling)
     if kind == "waypoints":
         if points is None:
             raise TrajectoryError('trajectory.kind = "waypoints" needs trajectory.points')
         if times is not None:
-            return splines.TimedSpline(points=points, times=times)
-        return splines.WaypointPath(points=points, profile=RestToRestProfile(duration, accel_time))
+            return splines.TimedSpline(points=points, times=times, ceiling=ceiling)
+        profile = RestToRestProfile(duration, accel_time)
+        return splines.WaypointPath(points=points, profile=profile, ceiling=ceiling)
     profile = RestToRestProfile(duration=duration, accel_time=accel_time)
     cls = LinePath if kind == "line" else CylindricalPath
-    return cls(start=start, target=target, profile=profile, min_radius=min_radius)  # type: ignore[arg-type]
+    return cls(start=start, target=target, profile=profile, min_radius=min_radius, ceiling=ceiling)  # type: ignore[arg-type]

@@ -20,6 +20,7 @@ derivatives of the same graph, which colour the coupling through τ and P.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -243,4 +244,5 @@ class SampledProblem:
         points = np.empty((self.nodes.size, 3))
         points[~self.fixed] = x[1 : 1 + 3 * self.free_count].reshape(-1, 3)
         points[self.fixed] = self.fixed_points.T
-        return TimedSpline(points=tuple(map(tuple, points)), times=tuple(self.nodes * x[0]))
+        times = tuple(self.nodes * x[0])  # the nodes kept in reach by the joint limits
+        return TimedSpline(points=tuple(map(tuple, points)), times=times, ceiling=math.inf)

@@ -37,8 +37,10 @@ TIMED_DEGREE = 9
 GEOMETRIC_DEGREE = 5
 
 
-def _points(name: str, value: object, least: int = 2) -> tuple[tuple[float, float, float], ...]:
-    """At least ``least`` load positions [x, y, z], each below the girder plane."""
+def _points(
+    name: str, value: object, ceiling: float, least: int = 2
+) -> tuple[tuple[float, float, float], ...]:
+    """At least ``least`` load positions [x, y, z], each below the plane z = ``ceiling``."""
     if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
         raise TrajectoryError(f"{name} must be a list of [x, y, z] points in m, got {_fmt(value)}")
     items = list(value)
@@ -46,7 +48,7 @@ def _points(name: str, value: object, least: int = 2) -> tuple[tuple[float, floa
         raise TrajectoryError(
             f"{name} must hold at least {least} points [x, y, z], got {len(items)}: {_fmt(value)}"
         )
-    return tuple(_point(f"{name}[{i}]", p) for i, p in enumerate(items))
+    return tuple(_point(f"{name}[{i}]", p, ceiling) for i, p in enumerate(items))
 
 
 def _increasing_times(name: str, value: object, count: int) -> tuple[float, ...]:
@@ -112,16 +114,21 @@ class TimedSpline:
     """γ_d(t) through ``points[i]`` at ``times[i]``, rest to rest (degree-9 spline, C⁸).
 
     Attributes:
-        points: the load positions [x, y, z] [m], z < 0; the first is the start, the last the target.
+        points: the load positions [x, y, z] [m], below ``ceiling``; the first is the start, the
+            last the target.
         times: when each point is passed [s]; 0 first, strictly increasing; the last is τ.
+        ceiling: height z [m] of the plane the rope hangs from (the rotary crane's girder plane,
+            0; ``math.inf``: not checked, e.g. for a planner's own spline, kept in reach by the
+            joint limits).
     """
 
     points: tuple[tuple[float, float, float], ...]
     times: tuple[float, ...]
+    ceiling: float = 0.0
     kind: ClassVar[str] = "waypoints"
 
     def __post_init__(self) -> None:
-        points = _points("trajectory.points", self.points)
+        points = _points("trajectory.points", self.points, self.ceiling)
         object.__setattr__(self, "points", points)
         times = _increasing_times("trajectory.times", self.times, len(points))
         object.__setattr__(self, "times", times)
@@ -175,16 +182,18 @@ class WaypointPath:
         γ⁗ = c'''' s'⁴ + 6 c''' s'² s'' + c'' (3 s''² + 4 s' s''') + c' s''''   (Faà di Bruno).
 
     Attributes:
-        points: the load positions [x, y, z] [m], z < 0, consecutive points distinct.
+        points: the load positions [x, y, z] [m], below ``ceiling``, consecutive points distinct.
         profile: the reference function s(t) of eq. (6.2) along the path.
+        ceiling: height z [m] of the plane the rope hangs from (the rotary crane's girder plane).
     """
 
     points: tuple[tuple[float, float, float], ...]
     profile: RestToRestProfile
+    ceiling: float = 0.0
     kind: ClassVar[str] = "waypoints"
 
     def __post_init__(self) -> None:
-        points = _points("trajectory.points", self.points)
+        points = _points("trajectory.points", self.points, self.ceiling)
         object.__setattr__(self, "points", points)
         if not isinstance(self.profile, RestToRestProfile):
             raise TrajectoryError(f"profile must be a RestToRestProfile, got {_fmt(self.profile)}")
@@ -281,7 +290,10 @@ def _snap_to_rows(nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def fit_table(
-    times: Sequence[float], points: Sequence[Sequence[float]], node_spacing: float
+    times: Sequence[float],
+    points: Sequence[Sequence[float]],
+    node_spacing: float,
+    ceiling: float = 0.0,
 ) -> TablePath:
     """Least-squares C⁴ (here C⁸) rest-to-rest fit of a table of load positions.
 
@@ -292,9 +304,10 @@ def fit_table(
 
     Raises:
         TrajectoryError: fewer than two rows, times not starting at 0 or not increasing, a point
-            at or above the girder plane, or a node spacing that is not > 0.
+            at or above the plane z = ``ceiling`` the rope hangs from, or a node spacing that is
+            not > 0.
     """
-    pts = _points("trajectory.points", points)
+    pts = _points("trajectory.points", points, ceiling)
     t = np.array(_increasing_times("trajectory.times", times, len(pts)))
     if (
         isinstance(node_spacing, bool)
@@ -315,11 +328,12 @@ def fit_table(
     if count > 2:
         rhs = table - basis[:, :1] @ table[:1] - basis[:, -1:] @ table[-1:]
         values[1:-1] = np.linalg.lstsq(basis[:, 1:-1], rhs, rcond=None)[0]
-    path = TimedSpline(points=tuple(map(tuple, values)), times=tuple(nodes))
+    path = TimedSpline(points=tuple(map(tuple, values)), times=tuple(nodes), ceiling=ceiling)
     residual = np.linalg.norm(path.reference(t)[0].T - table, axis=1)
     return TablePath(
         points=path.points,
         times=path.times,
+        ceiling=ceiling,
         max_residual=float(residual.max()),
         rms_residual=float(np.sqrt(np.mean(residual**2))),
     )
