@@ -382,6 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_argument(
         "--quiet", "-q", action="store_true", help="no report: print only the output folder"
     )
+    _figure_options(plan)
     plan.set_defaults(handler=_cmd_plan)
 
     compare = commands.add_parser(
@@ -662,7 +663,10 @@ def _cmd_plan(args: argparse.Namespace, out: TextIO) -> int:
         folder = Path("runs") / _folder_name(f"{scenario.name}_{args.method}")
     with claim_folder(folder):  # no other crane-sim writes there until this plan is written
         check_plan_folder(folder)  # before planning: fail fast, write nothing
-        outcome = plan_scenario(scenario, args.method, folder, figures=not args.no_figures)
+        outcome = plan_scenario(
+            scenario, args.method, folder, figures=not args.no_figures,
+            titles=args.titles, figure_format=args.figure_format,
+        )  # fmt: skip
     if not args.quiet:
         _plan_report(outcome, scenario, args.method, folder, out)
     else:

@@ -446,13 +446,19 @@ def verify_plan(planned: Scenario, closed_loop: bool = False) -> dict[str, Any]:
 
 
 def plan_scenario(
-    scenario: Scenario, method: str, folder: Path | str | None = None, figures: bool = True
+    scenario: Scenario,
+    method: str,
+    folder: Path | str | None = None,
+    figures: bool = True,
+    *,
+    titles: bool = False,
+    figure_format: str = "png",
 ) -> PlanOutcome:
     """Plan the fastest maneuver of ``scenario`` by ``method``, check it by a run, write it.
 
     The check runs the planned scenario with the scenario's solver (without its plant: the
     feedforward the plan is about). With ``folder`` the plan is written there (planned.toml,
-    plan.json, figures/limits.png), all or nothing.
+    plan.json, figures/limits.png), all or nothing; ``titles``, ``figure_format``: of the figure.
 
     Raises:
         InfeasibleMotionError: no duration keeps the limits (the message names the limit and why).
@@ -479,5 +485,6 @@ def plan_scenario(
     if scenario.control is not None or scenario.plant is not None:
         closed_loop = {"note": CLOSED_LOOP_NOTE, **verify_plan(planned, closed_loop=True)}
     if folder is not None:
-        write_plan(folder, planned, result, verification, closed_loop, figures=figures)
+        style = {"titles": titles, "figure_format": figure_format}
+        write_plan(folder, planned, result, verification, closed_loop, figures=figures, **style)
     return PlanOutcome(result, planned, verification, closed_loop)

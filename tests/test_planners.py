@@ -223,7 +223,10 @@ def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys, monkeypatch
     scenario = tmp_path / "short.toml"
     scenario.write_text(PLAN_SCENARIO.replace("[crane]\n", '[crane]\nurdf = "my/crane.urdf"\n'))
     out = tmp_path / "plan"
-    assert main(["plan", str(scenario), "--method", "profile", "--out", str(out)]) == 0
+    argv = ["plan", str(scenario), "--method", "profile", "--out", str(out)]
+    assert main([*argv, "--figure-format", "pdf"]) == 0
+    assert [p.name for p in (out / "figures").iterdir()] == ["limits.pdf"]
+    assert main(argv) == 0  # replaces the earlier plan folder
     report = capsys.readouterr().out
     assert "active limits:" in report and "check run of planned.toml (flat)" in report
     assert sorted(p.name for p in out.iterdir()) == [

@@ -28,12 +28,12 @@ from crane_sim.io.plots import (
     Curve,
     FigureOptions,
     Panel,
-    _finish_paths,
-    _paths_axes,
-    _quantity,
-    _save,
-    _style,
-    _time_figure,
+    finish_paths,
+    paths_axes,
+    quantity,
+    save_figure,
+    style_axes,
+    time_figure,
 )
 from crane_sim.io.results import Results
 
@@ -76,16 +76,16 @@ def _motion_figure(runs: Sequence[Run], names: Sequence[str], path: Path, title:
     """Fig. 5's layout: a panel per coordinate and input, one curve per run, two columns."""
     panels = []
     for name in names:
-        label, factor = _quantity(runs[0].results, name)
+        label, factor = quantity(runs[0].results, name)
         curves = tuple(Curve(r.results[name] * factor, r.label, t=r.results.t) for r in runs)
         panels.append(Panel(label, curves))
-    return _time_figure(runs[0].results.t, panels, title, path, ncols=2)
+    return time_figure(runs[0].results.t, panels, title, path, ncols=2)
 
 
 def _paths_figure(runs: Sequence[Run], path: Path, title: str) -> Path:
     """Fig. 4's layout: the reference load paths of every run (and the actual ones of closed
     loops, dashed), top view and 3D view, start (circle) and target (square) of each marked."""
-    fig, top, view, top_in = _paths_axes(bool(title))
+    fig, top, view, top_in = paths_axes(bool(title))
     for k, run in enumerate(runs):
         color = f"C{k % 10}"
         res = run.results
@@ -103,11 +103,11 @@ def _paths_figure(runs: Sequence[Run], path: Path, title: str) -> Path:
     top.plot([], [], "ko", markersize=6, label="start")
     top.plot([], [], "ks", markersize=6, label="target")
     top.set_aspect("equal", adjustable="datalim")
-    _style(top, "x [m]", "y [m]", "top view")
-    _finish_paths(fig, top, view, top_in)
+    style_axes(top, "x [m]", "y [m]", "top view")
+    finish_paths(fig, top, view, top_in)
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def write_comparison(

@@ -83,6 +83,8 @@ def write_plan(
     verification: dict[str, Any] | None,
     closed_loop: dict[str, Any] | None = None,
     figures: bool = True,
+    titles: bool = False,
+    figure_format: str = "png",
 ) -> Path:
     """Write planned.toml, plan.json and figures/limits.png into ``folder``, all or nothing
     (:func:`crane_sim.io.folders.staged_folder`: only an earlier plan folder is replaced).
@@ -104,12 +106,14 @@ def write_plan(
         (staging / "planned.toml").write_text(dumps(data), encoding="utf-8")
         (staging / "plan.json").write_text(json_dumps(plan, indent=2) + "\n", encoding="utf-8")
         if figures:
-            _figures(staging, planned, result)
+            _figures(staging, planned, result, titles, figure_format)
     return Path(folder)
 
 
-def _figures(folder: Path, planned: Scenario, result: PlanResult) -> None:
-    from crane_sim.io.plots import FIGURES_DIR, limits_figure
+def _figures(
+    folder: Path, planned: Scenario, result: PlanResult, titles: bool, figure_format: str
+) -> None:
+    from crane_sim.io.plots import FIGURES_DIR, FigureOptions, limits_figure
 
     assessment = result.assessment
     if assessment.report is None:
@@ -121,4 +125,7 @@ def _figures(folder: Path, planned: Scenario, result: PlanResult) -> None:
         "against their bounds (1 ms grid)"
     )
     checks = assessment.report.checks
-    limits_figure(assessment.t, assessment.series(), checks, title, out / "limits.png")
+    options = FigureOptions(titles=titles, file_format=figure_format)
+    limits_figure(
+        assessment.t, assessment.series(), checks, options.title(title), options.path(out, "limits")
+    )

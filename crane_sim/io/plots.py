@@ -46,11 +46,20 @@ from crane_sim.io.wind_series import wind_force
 from crane_sim.plan.paths import RestToRestProfile
 
 __all__ = [
+    "DEFAULT_OPTIONS",
     "ERROR_COLUMNS",
     "FIGURES_DIR",
     "FIGURE_FORMATS",
+    "Curve",
     "FigureOptions",
+    "Panel",
+    "finish_paths",
     "limits_figure",
+    "paths_axes",
+    "quantity",
+    "save_figure",
+    "style_axes",
+    "time_figure",
     "write_figures",
     "write_gain_study",
 ]
@@ -156,7 +165,7 @@ class Panel:
     note: str = ""
 
 
-def _style(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
+def style_axes(ax: Any, xlabel: str, ylabel: str, title: str | None = None) -> None:
     """Common axis styling: labels with units, light grid (legends: :func:`_figure_legend`)."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
@@ -195,7 +204,7 @@ def _figure_legend(fig: Figure, entries: Mapping[str, Any], top_in: float) -> No
     )  # fmt: skip
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
     """Render with Agg and write the figure in the format of ``path``'s suffix (PNG: zlib level 1,
     a third of the time of the default 6; SVG and PDF: vector graphics)."""
     FigureCanvasAgg(fig)
@@ -250,7 +259,7 @@ def _fit_to_running(ax: Any, panel: Panel, times: Sequence[np.ndarray]) -> None:
     ax.set_ylim(low - pad, high + pad)
 
 
-def _time_figure(
+def time_figure(
     t: np.ndarray,
     panels: Sequence[Panel],
     title: str,
@@ -294,7 +303,7 @@ def _time_figure(
                 _stop_marker(ax, ct, np.asarray(curve.values, dtype=float), line.get_color())
         if panel.note:
             ax.set_title(panel.note, loc="right", fontsize="small")
-        _style(ax, _TIME_LABEL, panel.ylabel)
+        style_axes(ax, _TIME_LABEL, panel.ylabel)
     for ax in axes[len(panels) :]:
         ax.set_visible(False)
     if title:
@@ -305,7 +314,7 @@ def _time_figure(
             [], [], marker="X", color="0.5", markeredgecolor="black", linestyle="none"
         )[0]
     _figure_legend(fig, entries, MARGIN_IN["top"] + TITLE_LINE_IN * title_lines)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _run_figure(
@@ -317,7 +326,7 @@ def _run_figure(
     ncols: int = 1,
 ) -> Path:
     """A run's time-series figure ``stem.<format>``: the phase joints marked, the title if asked."""
-    return _time_figure(
+    return time_figure(
         results.t, panels, options.title(title), options.path(stem.parent, stem.name),
         ncols=ncols, marks=_phase_marks(results),
     )  # fmt: skip
@@ -339,7 +348,7 @@ def _phase_marks(results: Results) -> tuple[float, ...]:
     return (traj["accel_time"], traj["duration"] - traj["accel_time"])
 
 
-def _quantity(results: Results, name: str) -> tuple[str, float]:
+def quantity(results: Results, name: str) -> tuple[str, float]:
     """(axis label with unit, factor from SI) of a column: angles in degrees, everything else SI."""
     if name in _QUANTITIES:
         return _QUANTITIES[name]
@@ -355,7 +364,7 @@ def _quantity(results: Results, name: str) -> tuple[str, float]:
 
 def _column_panel(results: Results, name: str, *others: tuple[str, str]) -> Panel:
     """Panel of column ``name`` (scaled to its display unit) plus dashed ``(column, label)`` overlays."""
-    label, factor = _quantity(results, name)
+    label, factor = quantity(results, name)
     own = Curve(results[name] * factor, label="actual" if others else None)
     overlays = (Curve(results[col] * factor, lab, _REFERENCE_STYLE) for col, lab in others)
     return Panel(label, (own, *overlays))
@@ -406,7 +415,7 @@ def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_
     suspension = results.extra.get("suspension")
     slewing = _slewing_axis(results)
     closed = _has(results, ERROR_COLUMNS)
-    fig, top, view, top_in = _paths_axes(options.titles)
+    fig, top, view, top_in = paths_axes(options.titles)
     top.plot(*ref[:2], color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:
         top.plot(results["x"], results["y"], color="tab:orange", label="actual load path")
@@ -423,7 +432,7 @@ def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_
         top.plot(*marks[:, :2].T, "D", label="waypoints", **waypoint_style)
     _mark_ends(top, ref[:2, 0], ref[:2, -1])
     top.set_aspect("equal", adjustable="datalim")
-    _style(top, "x [m]", "y [m]", "top view")
+    style_axes(top, "x [m]", "y [m]", "top view")
 
     view.plot(*ref, color="tab:blue", linewidth=2.0, label="reference load path")
     if closed:
@@ -440,17 +449,17 @@ def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_
     if marks.size:
         view.plot(*marks.T, "D", label="waypoints", **waypoint_style)
     _mark_ends(view, ref[:, 0], ref[:, -1])
-    _finish_paths(fig, top, view, top_in)
+    finish_paths(fig, top, view, top_in)
     if options.titles:
         fig.suptitle(f"Fig. 4: reference load trajectory ({_run_name(results)})")
-    return _save(fig, options.path(folder, "fig4_paths"))
+    return save_figure(fig, options.path(folder, "fig4_paths"))
 
 
 PATHS_SIZE_IN = (12.5, 5.8)
 PATHS_LEGEND_ROWS = 2
 
 
-def _paths_axes(titled: bool) -> tuple[Figure, Any, Any, float]:
+def paths_axes(titled: bool) -> tuple[Figure, Any, Any, float]:
     """Fig. 4's figure: a top view and a 3D view side by side, room above them for the optional
     title and a legend of PATHS_LEGEND_ROWS rows; also the legend's distance from the top [in]."""
     fig = Figure(figsize=PATHS_SIZE_IN)
@@ -463,11 +472,11 @@ def _paths_axes(titled: bool) -> tuple[Figure, Any, Any, float]:
     return fig, top, view, 0.15 + TITLE_LINE_IN * title_lines
 
 
-def _finish_paths(fig: Figure, top: Any, view: Any, top_in: float) -> None:
+def finish_paths(fig: Figure, top: Any, view: Any, top_in: float) -> None:
     """Axis labels of both views, the legend (the top view's entries) above them."""
     view.set_zlabel("z [m]")
     view.set_aspect("equal")
-    _style(view, "x [m]", "y [m]", "3D view")
+    style_axes(view, "x [m]", "y [m]", "3D view")
     _figure_legend(fig, _legend_entries([top]), top_in)
 
 
@@ -496,7 +505,7 @@ def fig5_motion(results: Results, folder: Path, options: FigureOptions = DEFAULT
         _with_limit(
             _column_panel(results, name),
             checks.get(f"inputs.{name}"),
-            _quantity(results, name)[1],
+            quantity(results, name)[1],
         )
         for name in (*results.coordinate_names, *results.input_names)
     ]
@@ -572,7 +581,7 @@ def limits_figure(
     path: Path,
 ) -> Path:
     """Every limited quantity against its bound (dashed), two columns."""
-    return _time_figure(t, limits_panels(t, series, checks), title, path, ncols=2)
+    return time_figure(t, limits_panels(t, series, checks), title, path, ncols=2)
 
 
 def _limit_series(results: Results) -> dict[str, np.ndarray]:
@@ -710,7 +719,7 @@ def write_gain_study(
         panels.append(Panel(label, curves))
     stem = name.removesuffix(".png")
     title = f"Load position error for different gain values ({stem})"
-    return _time_figure(cases[0][1].t, panels, options.title(title), options.path(out, stem))
+    return time_figure(cases[0][1].t, panels, options.title(title), options.path(out, stem))
 
 
 def _stopped_style(results: Results) -> dict[str, Any]:
