@@ -68,6 +68,11 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
+def _apply(columns: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Per-sample product (N, 3) of columns (N, 3, n) with rates v (n, N)."""
+    return sum(columns[:, :, j] * v[j][:, None] for j in range(v.shape[0]))
+
+
 def _skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
@@ -122,14 +127,14 @@ class _Chain:
         out = _Frames([], [], [], [])
         for i in range(self.n):
             rot_placement, trans_placement = self.placements[i]
-            origin = pos + np.einsum("kij,j->ki", rot, trans_placement)
+            origin = pos + rot @ trans_placement
             if not np.array_equal(rot_placement, np.eye(3)):
-                rot = np.einsum("kij,jl->kil", rot, rot_placement)
-            axis = np.einsum("kij,j->ki", rot, self.axes[i])
+                rot = rot @ rot_placement
+            axis = rot @ self.axes[i]
             if self.revolute[i]:
-                skew = np.einsum("kij,jl->kil", rot, self.skews[i])
+                skew = rot @ self.skews[i]
                 sin, cos = np.sin(q[i])[:, None, None], np.cos(q[i])[:, None, None]
-                rot = rot + sin * skew + (1.0 - cos) * np.einsum("kij,jl->kil", skew, self.skews[i])
+                rot = rot + sin * skew + (1.0 - cos) * (skew @ self.skews[i])
                 pos = origin
             else:
                 pos = origin + axis * q[i][:, None]
@@ -171,12 +176,12 @@ class _Chain:
     def point_bias(self, frames: _Frames, x: np.ndarray, last: int, v: np.ndarray) -> np.ndarray:
         """J̇v (N, 3) of the point x moving with joint frame ``last``: its acceleration at q̈ = 0."""
         axis_rates, _ = self._axis_rates(frames, v)
-        velocity = np.einsum("kij,jk->ki", self.point_columns(frames, x, last), v)
+        velocity = _apply(self.point_columns(frames, x, last), v)
         bias = np.zeros_like(x)
         for j in range(last + 1):
             if self.revolute[j]:
-                origin_velocity = np.einsum(
-                    "kij,jk->ki", self.point_columns(frames, frames.origins[j], j - 1), v
+                origin_velocity = _apply(
+                    self.point_columns(frames, frames.origins[j], j - 1), v
                 ) if j > 0 else np.zeros_like(x)  # fmt: skip
                 term = _cross(axis_rates[j], x - frames.origins[j]) + _cross(
                     frames.axes[j], velocity - origin_velocity
@@ -226,8 +231,8 @@ class RopeKinematics:
 
     def _load_and_rope(self, frames: _Frames) -> tuple[np.ndarray, np.ndarray]:
         joint, local = self._load
-        load = frames.positions[joint] + np.einsum("kij,j->ki", frames.rotations[joint], local)
-        rope = np.einsum("kij,j->ki", frames.rotations[self._hoist], self._rope_axis)
+        load = frames.positions[joint] + frames.rotations[joint] @ local
+        rope = frames.rotations[self._hoist] @ self._rope_axis
         return load, rope
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -261,8 +266,8 @@ class RopeKinematics:
         chain = self._chain
         frames = chain.frames(q)
         joint, lever = self._trolley
-        com = frames.positions[joint] + np.einsum("kij,j->ki", frames.rotations[joint], lever)
-        acceleration = np.einsum("kij,jk->ki", chain.point_columns(frames, com, joint), a)
+        com = frames.positions[joint] + frames.rotations[joint] @ lever
+        acceleration = _apply(chain.point_columns(frames, com, joint), a)
         acceleration += chain.point_bias(frames, com, joint, v)
         return {
             "suspension": frames.origins[self._hoist].T,
