@@ -1,5 +1,8 @@
 """``python -m crane_sim``: the same as the ``crane-sim`` command."""
 
-from crane_sim.cli import main
+try:
+    from crane_sim.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the command line itself is imported
+    raise SystemExit(130) from None
 
 raise SystemExit(main())

@@ -29,6 +29,7 @@ from crane_sim.errors import CraneSimError, LimitViolationError, ScenarioError
 from crane_sim.io.folders import (
     MANIFEST,
     OutputFolderError,
+    OutputWriteError,
     check_output_folder,
     claim_folder,
 )
@@ -427,7 +428,6 @@ FIGURE_FORMATS = ("png", "svg", "pdf")  # crane_sim.io.plots.FIGURE_FORMATS, wit
 
 def _figure_options(parser: argparse.ArgumentParser) -> None:
     """--figure-format and --titles, for every command that draws figures."""
-
     parser.add_argument(
         "--figure-format",
         choices=FIGURE_FORMATS,
@@ -892,21 +892,21 @@ def _start_writers(
     return writers
 
 
-def _early_writers(argv: Sequence[str]) -> dict[str, ForkedWriter]:
+def _early_writers(argv: Sequence[str], early: dict[str, ForkedWriter]) -> None:
     """For ``run``, the writers forked before the arguments are parsed, so that their own imports
-    (matplotlib, rerun: longer than the solve) overlap the rest. A guess from the raw arguments
-    (an abbreviated flag is also seen); :func:`_start_writers` corrects it."""
+    (matplotlib, rerun: longer than the solve) overlap the rest, into ``early`` one by one (so an
+    interrupt meanwhile leaves the caller what to cancel). A guess from the raw arguments (an
+    abbreviated flag is also seen); :func:`_start_writers` corrects it."""
     if not argv or argv[0] != "run":
-        return {}
-    import crane_sim.runner  # noqa: F401 — what the writers need too: imported once, shared by them
+        return
+    with _interrupt_after():  # a Ctrl-C inside a C extension's import can crash the interpreter
+        import crane_sim.runner  # noqa: F401 — what the writers need too: imported once, shared
 
     given = {flag for arg in argv[1:] for flag in ("--no-figures", "--no-rerun")
              if len(arg) > len("--no-") and flag.startswith(arg)}  # fmt: skip
-    return {
-        name: ForkedWriter(module, function, **kwargs)
-        for name, (module, function, kwargs, flag, _) in _WRITERS.items()
-        if flag not in given
-    }
+    for name, (module, function, kwargs, flag, _) in _WRITERS.items():
+        if flag not in given:
+            early[name] = ForkedWriter(module, function, **kwargs)
 
 
 def _check_writer(name: str, writer: ForkedWriter) -> None:
@@ -1031,6 +1031,32 @@ def _tolerant(stream: TextIO) -> None:
 
 
 @contextlib.contextmanager
+def _handling(signum: int, handler: Callable[[int, Any], None]) -> Iterator[None]:
+    """``handler`` for signal ``signum`` within the block (signals left alone off the main thread)."""
+    try:
+        previous = signal.signal(signum, handler)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signum, previous)
+
+
+@contextlib.contextmanager
+def _interrupt_after() -> Iterator[None]:
+    """Hold Ctrl-C until the block ends, then raise it: for imports of compiled extensions
+    (Pinocchio, casadi, numpy), which a KeyboardInterrupt raised halfway through their module
+    initialisation can leave crashing (a segmentation fault, a silent death by SIGINT)."""
+    held: list[int] = []
+    with _handling(signal.SIGINT, lambda signum, frame: held.append(signum)):
+        yield
+    if held:
+        raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
     """Let SIGTERM (kill, a scheduler, a container stopping) interrupt like Ctrl-C does, so a run
     being written removes its staging folder and exits 130 instead of dying mid-write."""
@@ -1039,15 +1065,8 @@ def _terminate_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process
         raise KeyboardInterrupt
 
-    try:
-        previous = signal.signal(signal.SIGTERM, interrupt)
-    except ValueError:  # not the main thread: leave signals alone
+    with _handling(signal.SIGTERM, interrupt):
         yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1055,9 +1074,12 @@ def main(argv: list[str] | None = None) -> int:
     _tolerant(sys.stdout)
     _tolerant(sys.stderr)
     argv = sys.argv[1:] if argv is None else argv
-    early = _early_writers(argv)  # forked first: their imports overlap everything below
+    early: dict[str, ForkedWriter] = {}
     try:
+        _early_writers(argv, early)  # forked first: their imports overlap everything below
         return _main(argv, early)
+    except KeyboardInterrupt:  # during the start-up imports (_main handles it from then on)
+        return EXIT_INTERRUPTED
     finally:
         for writer in early.values():
             writer.cancel()
@@ -1084,9 +1106,11 @@ def _main(argv: list[str], early: dict[str, ForkedWriter]) -> int:
 
 
 def _message(exc: CraneSimError, source: Path | None) -> str:
-    """The error message, starting with the scenario file when it does not already."""
+    """The error message, starting with the scenario file when it does not already (unless it is
+    about the output, not the scenario)."""
     message = str(exc)
-    if source is None or isinstance(exc, OutputFolderError) or message.startswith(str(source)):
+    about_output = isinstance(exc, OutputFolderError | OutputWriteError)
+    if source is None or about_output or message.startswith(str(source)):
         return message
     return f"{source}: {message}"
 

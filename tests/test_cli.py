@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import runpy
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -264,6 +266,43 @@ def test_a_missing_writer_fails_before_anything_is_written(
     assert main(["run", str(MANEUVER1), "--method", "flat", "--no-rerun", "--out", str(out)]) == 1
     assert "--no-figures" in one_error_line(capsys.readouterr().err)
     assert not out.exists()
+
+
+def test_a_writer_that_fails_in_its_process_is_one_error_line(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    import crane_sim.io.plots
+
+    def broken(results, folder, **kwargs):
+        raise ValueError("the PNG encoder is out of memory")
+
+    monkeypatch.setattr(crane_sim.io.plots, "write_figures", broken)  # the forked child's too
+    out = tmp_path / "out"
+    assert main(["run", str(MANEUVER1), "--method", "flat", "--no-rerun", "--out", str(out)]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert line == (
+        "error: the writer crane_sim.io.plots.write_figures failed: "
+        "ValueError: the PNG encoder is out of memory"
+    )
+    assert not out.exists()
+
+
+def test_ctrl_c_with_every_writer_forked_leaves_no_process_and_no_folder(tmp_path: Path) -> None:
+    """A terminal's Ctrl-C (SIGINT to the whole process group) while the run and its writers work."""
+    out = tmp_path / "out"
+    run = subprocess.Popen(
+        [sys.executable, "-m", "crane_sim", "run", str(MANEUVER1), "--out", str(out), "-q"],
+        start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    time.sleep(1.5)
+    os.killpg(run.pid, signal.SIGINT)
+    _, err = run.communicate(timeout=60)
+    assert run.returncode == 130, err
+    assert "Traceback" not in err
+    assert not out.exists()
+    time.sleep(0.5)
+    with pytest.raises(ProcessLookupError):  # every child was reaped: the group is empty
+        os.killpg(run.pid, 0)
 
 
 def test_spawn_opens_the_final_recording(tmp_path: Path, monkeypatch, capsys) -> None:

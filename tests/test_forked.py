@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import time
 from pathlib import Path
 
 import pytest
 
 from crane_sim.errors import CraneSimError
+from crane_sim.io.folders import OutputWriteError
 from crane_sim.io.forked import ForkedWriter, as_writer
 
 
@@ -44,5 +48,65 @@ def test_a_writer_error_comes_back_as_itself(tmp_path: Path) -> None:
 def test_a_writer_that_cannot_be_imported_says_so_before_anything_is_sent() -> None:
     writer = ForkedWriter("crane_sim.no_such_module", "write")
     with pytest.raises(ImportError, match="no_such_module"):
+        writer.check_import()
+    writer.cancel()
+
+
+def crash(results: dict, folder: Path) -> None:
+    raise ValueError(f"no room for\n{results['text']}")
+
+
+def die(results: dict, folder: Path) -> None:
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+def sleep(results: dict, folder: Path) -> None:
+    (folder / "started").write_text("")
+    time.sleep(60)
+
+
+def _reaped(pid: int) -> bool:
+    try:
+        os.waitpid(pid, os.WNOHANG)
+    except ChildProcessError:
+        return True
+    return False
+
+
+def test_any_other_error_in_the_child_is_one_line_naming_the_writer(tmp_path: Path) -> None:
+    writer = ForkedWriter("test_forked", "crash")
+    pid = writer._pid
+    writer.send({"text": "this"}, tmp_path)
+    with pytest.raises(OutputWriteError) as error:
+        writer.wait()
+    assert str(error.value) == ("the writer test_forked.crash failed: ValueError: no room for this")
+    assert _reaped(pid)
+
+
+def test_a_child_that_dies_is_named_with_its_signal(tmp_path: Path) -> None:
+    writer = ForkedWriter("test_forked", "die")
+    writer.send({}, tmp_path)
+    with pytest.raises(OutputWriteError, match=r"^the writer test_forked.die failed: its process "
+                       r"died without a word \(killed by signal SIGKILL\)$"):  # fmt: skip
+        writer.wait()
+
+
+def test_cancel_stops_a_writer_at_work_and_reaps_it(tmp_path: Path) -> None:
+    writer = ForkedWriter("test_forked", "sleep")
+    pid = writer._pid
+    writer.send({}, tmp_path)
+    while not (tmp_path / "started").exists():
+        time.sleep(0.01)
+    start = time.monotonic()
+    writer.cancel()
+    assert time.monotonic() - start < 5.0
+    assert _reaped(pid)
+
+
+def test_an_import_that_fails_otherwise_is_an_import_error(tmp_path: Path, monkeypatch) -> None:
+    (tmp_path / "broken_writer.py").write_text("raise RuntimeError('no display')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    writer = ForkedWriter("broken_writer", "write")
+    with pytest.raises(ImportError, match=r"^RuntimeError: no display$"):
         writer.check_import()
     writer.cancel()

@@ -4,7 +4,10 @@ Importing matplotlib (~0.35 s) or rerun (~0.4 s) takes longer than solving a man
 :class:`ForkedWriter` forks at once; the child imports the writer's module and waits. ``send``
 gives it the results and the folder (pickled through a pipe) and returns at once, so several
 writers draw in parallel; ``wait`` returns what the writer returned when the child has written,
-and raises the child's error (a :class:`CraneSimError` as itself, anything else as a RuntimeError naming it).
+and raises the child's error: a :class:`CraneSimError` (or an interrupt) as itself, anything else,
+or a child that died, as one :class:`OutputWriteError` line naming the writer. ``cancel`` stops a
+child and reaps it (SIGTERM, which a child takes as an interrupt, so that it cancels its own
+helpers in turn).
 
 Where ``os.fork`` does not exist, the writer runs in this process when waited for. Children end
 with ``os._exit``: they never run this process's exit handlers or flush its buffers.
@@ -16,12 +19,18 @@ import contextlib
 import importlib
 import os
 import pickle
+import signal
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from crane_sim.checks import one_line
+from crane_sim.errors import CraneSimError
+from crane_sim.io.folders import OutputWriteError
+
 _READY, _DONE, _FAILED = b"R", b"D", b"F"
+_INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
 _OPEN_ENDS: set[int] = set()
 """This process's ends of the pipes to its writer children: a child forked later closes them, or
 an earlier child would never see its inbox close (end of file) while the later one lives."""
@@ -40,9 +49,22 @@ def _write_all(fd: int, data: bytes) -> None:
         view = view[os.write(fd, view) :]
 
 
-def _child(module: str, function: str, kwargs: dict[str, Any], inbox: int, outbox: int) -> None:
+class _Died(Exception):
+    """A child that ended without reporting (killed, or exited from inside its writer)."""
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _child(
+    module: str, function: str, kwargs: dict[str, Any], inbox: int, outbox: int, mask: set
+) -> None:
     """Import, report ready, wait for (results, folder), write, report done or the error."""
     try:
+        with contextlib.suppress(ValueError):  # not the main thread: SIGTERM just ends it
+            signal.signal(signal.SIGTERM, _interrupt)  # cancelled: unwind, cancelling its helpers
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a held interrupt arrives here
         writer = getattr(importlib.import_module(module), function)
         _write_all(outbox, _READY)
         data = _read_all(inbox)
@@ -77,14 +99,18 @@ class ForkedWriter:
         outbox_r, outbox_w = os.pipe()
         sys.stdout.flush()
         sys.stderr.flush()
+        # an interrupt arriving during the fork (in its at-fork hooks) would be printed and lost:
+        # held until both sides are running their own code
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
         pid = os.fork()
         if pid == 0:  # the child
             for fd in (inbox_w, outbox_r, *_OPEN_ENDS):
                 os.close(fd)
             try:
-                _child(module, function, kwargs, inbox_r, outbox_w)
+                _child(module, function, kwargs, inbox_r, outbox_w, held)
             finally:
                 os._exit(0)
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
         os.close(inbox_r)
         os.close(outbox_w)
         _OPEN_ENDS.update((inbox_w, outbox_r))
@@ -98,9 +124,14 @@ class ForkedWriter:
         return self._status
 
     def check_import(self) -> None:
-        """Raise the child's error if it could not import its writer (before anything is written)."""
-        if self._pid is not None and self._status_byte() == _FAILED:
-            self.wait()
+        """Raise ImportError if the child could not import its writer (before anything is written),
+        or KeyboardInterrupt if it was interrupted meanwhile."""
+        if self._pid is None or self._status_byte() != _FAILED:
+            return
+        error = self._failure(_read_all(self._outbox), self._reap())
+        if isinstance(error, ImportError | KeyboardInterrupt):
+            raise error
+        raise ImportError(one_line(f"{type(error).__name__}: {error}"))
 
     def configure(self, **kwargs: Any) -> None:
         """More keyword arguments for the writer, sent with the results (before :meth:`send`)."""
@@ -119,7 +150,7 @@ class ForkedWriter:
         self._close_inbox()
 
     def wait(self) -> Any:
-        """The writer's return value, when the child has written; raise its error."""
+        """The writer's return value, when the child has written; raise its error (one line)."""
         if self._pid is None:
             if self._payload is None:
                 return None
@@ -128,23 +159,36 @@ class ForkedWriter:
         status = self._status_byte()
         if status == _READY:
             status = os.read(self._outbox, 1) or _FAILED
-        detail = _read_all(self._outbox) if status in (_DONE, _FAILED) else b""
-        self._reap()
+        detail = _read_all(self._outbox)
+        exit_status = self._reap()
         if status == _DONE:
             return pickle.loads(detail)
-        try:
-            error = pickle.loads(detail) if detail else None
-        except Exception:
-            error = None
-        if isinstance(error, BaseException):
+        error = self._failure(detail, exit_status)
+        if isinstance(error, CraneSimError | KeyboardInterrupt):
             raise error
-        raise RuntimeError(f"the writer {self.module}.{self.function} died without a word")
+        what = "" if isinstance(error, _Died) else f"{type(error).__name__}: "
+        raise OutputWriteError(
+            one_line(f"the writer {self.module}.{self.function} failed: {what}{error}")
+        )
+
+    def _failure(self, detail: bytes, exit_status: int) -> BaseException:
+        """The child's error from its report, or what ended a child that died without one."""
+        with contextlib.suppress(Exception):
+            error = pickle.loads(detail)
+            if isinstance(error, BaseException):
+                return error
+        if os.WIFSIGNALED(exit_status):
+            how = f"killed by signal {signal.Signals(os.WTERMSIG(exit_status)).name}"
+        else:
+            how = f"exit status {os.waitstatus_to_exitcode(exit_status)}"
+        return _Died(f"its process died without a word ({how})")
 
     def cancel(self) -> None:
-        """Tell the child there is nothing to write and reap it."""
+        """Stop the child (whatever it is doing: importing, waiting, writing) and reap it."""
         if self._pid is None:
             return
-        self._close_inbox()
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(self._pid, signal.SIGTERM)
         self._reap()
 
     def _close_inbox(self) -> None:
@@ -153,14 +197,17 @@ class ForkedWriter:
             _OPEN_ENDS.discard(self._inbox)
             self._inbox = -1
 
-    def _reap(self) -> None:
+    def _reap(self) -> int:
+        """Close the pipes and wait for the child; its wait status (0 if already reaped)."""
+        status = 0
         if self._pid is not None:
             self._close_inbox()
             with contextlib.suppress(ChildProcessError):
-                os.waitpid(self._pid, 0)
+                _, status = os.waitpid(self._pid, 0)
             os.close(self._outbox)
             _OPEN_ENDS.discard(self._outbox)
             self._pid = None
+        return status
 
 
 def as_writer(writers: list[ForkedWriter], k: int) -> Callable[[Any, Path], None]:
