@@ -253,8 +253,7 @@ def _columns(
 
 def _suspension(crane: CraneModel, q: np.ndarray) -> np.ndarray:
     """The rope's suspension point (3, N) along a motion (crane order q), for figures and recordings."""
-    zeros = np.zeros_like(q)
-    return crane.kinematics.trolley(crane.to_pin(q), zeros, zeros)["suspension"]
+    return crane.kinematics.suspension(crane.to_pin(q))
 
 
 def _open_loop_results(

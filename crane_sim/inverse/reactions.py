@@ -36,11 +36,10 @@ def constraint_reactions(
     gravity = crane.gravity_vector[:, None]
     force = np.zeros_like(load_acceleration) if load_force is None else load_force
     q_pin, v_pin, a_pin = crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
-    kinematics = crane.kinematics
-    rope = kinematics.rope_direction(q_pin)
+    trolley = crane.kinematics.trolley(q_pin, v_pin, a_pin)
+    rope = trolley["rope"]
     mass = crane.load_mass
     tension = np.einsum("in,in->n", rope, mass * gravity + force - mass * load_acceleration)
-    trolley = kinematics.trolley(q_pin, v_pin, a_pin)
     reaction = crane.trolley_mass * (trolley["com_acceleration"] - gravity) - tension * rope
     up = -gravity / np.linalg.norm(gravity)
     normal = np.cross(up, trolley["travel"], axis=0)

@@ -262,7 +262,8 @@ class RopeKinematics:
         )
 
     def trolley(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
-        """Suspension point, the trolley body's centre-of-mass acceleration and its travel axis (3, N)."""
+        """Suspension point, the trolley body's centre-of-mass acceleration, its travel axis and
+        the rope direction e (3, N), from one pass over the chain."""
         chain = self._chain
         frames = chain.frames(q)
         joint, lever = self._trolley
@@ -273,11 +274,16 @@ class RopeKinematics:
             "suspension": frames.origins[self._hoist].T,
             "com_acceleration": acceleration.T,
             "travel": frames.axes[joint].T,
+            "rope": self._load_and_rope(frames)[1].T,
         }
+
+    def suspension(self, q: np.ndarray) -> np.ndarray:
+        """The rope's suspension point (3, N) at the poses q."""
+        return self._chain.frames(q).origins[self._hoist].T
 
     def rope_direction(self, q: np.ndarray) -> np.ndarray:
         """e(q) (3, N): unit rope vector from the suspension point to the load."""
-        return self.pose(q)[0][3:]
+        return self._load_and_rope(self._chain.frames(q))[1].T
 
     # -- solving K(q) = k --------------------------------------------------------------------------
     def solve(
