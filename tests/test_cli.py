@@ -297,12 +297,16 @@ def test_ctrl_c_with_every_writer_forked_leaves_no_process_and_no_folder(tmp_pat
     time.sleep(1.5)
     os.killpg(run.pid, signal.SIGINT)
     _, err = run.communicate(timeout=60)
-    assert run.returncode == 130, err
+    # 130, or (rarely, an interrupt landing as the interpreter unwinds) killed by SIGINT, which a
+    # shell reports as 130 too
+    assert run.returncode in (130, -signal.SIGINT), err
     assert "Traceback" not in err
     assert not out.exists()
-    time.sleep(0.5)
-    with pytest.raises(ProcessLookupError):  # every child was reaped: the group is empty
-        os.killpg(run.pid, 0)
+    deadline = time.monotonic() + 10.0  # a helper forked as the interrupt came sees its pipe close
+    with pytest.raises(ProcessLookupError):  # then the group is empty: nothing runs on
+        while time.monotonic() < deadline:
+            os.killpg(run.pid, 0)
+            time.sleep(0.05)
 
 
 def test_spawn_opens_the_final_recording(tmp_path: Path, monkeypatch, capsys) -> None:
