@@ -24,7 +24,9 @@ MAX_CURVES = 10
 PANEL_SIZE = (4.2, 2.9)
 NCOLS = 3
 TITLE_HEIGHT = 0.5
-"""Height [inch] kept free above the panels for the figure's title."""
+"""Height [inch] kept free above the panels for the figure's title (``titles=True``)."""
+LEGEND_ROW_HEIGHT = 0.3
+"""Height [inch] of one row of the legend above the panels (a grid's curves)."""
 
 
 def write_distributions(
@@ -53,7 +55,10 @@ def write_distributions(
         return None
     rows_needed = math.ceil(len(panels) / NCOLS)
     ncols = min(NCOLS, len(panels))
-    height = PANEL_SIZE[1] * rows_needed + TITLE_HEIGHT
+    legend_columns = max(1, ncols * 2)
+    legend_rows = math.ceil(len(groups) / legend_columns) if len(groups) > 1 else 0
+    top = TITLE_HEIGHT * int(titles) + LEGEND_ROW_HEIGHT * legend_rows
+    height = PANEL_SIZE[1] * rows_needed + top
     fig = Figure(figsize=(PANEL_SIZE[0] * ncols, height))
     axes = fig.subplots(rows_needed, ncols, squeeze=False)
     for ax, (merit, curves) in zip(axes.flat, panels, strict=False):
@@ -67,12 +72,15 @@ def write_distributions(
         ax.grid(True, alpha=0.35, linewidth=0.6)
     for ax in list(axes.flat)[len(panels) :]:
         ax.set_visible(False)
-    if len(groups) > 1:
-        axes.flat[0].legend(fontsize="x-small", loc="lower right")
     count = sum(1 for row in every if row["status"] == "ok")
     if titles:
         fig.suptitle(f"{name}: distributions over {count} ok cases (empirical CDF)")
-    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - TITLE_HEIGHT / height))
+    if legend_rows:  # above the panels, outside the data
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        anchor = 1.0 - TITLE_HEIGHT * int(titles) / height
+        fig.legend(handles, labels, loc="upper center", ncols=legend_columns, fontsize="small",
+                   frameon=False, bbox_to_anchor=(0.5, anchor))  # fmt: skip
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - top / height))
     out = Path(folder) / FIGURES_DIR
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}_distributions.{figure_format}"
