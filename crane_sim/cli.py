@@ -21,6 +21,7 @@ import re
 import signal
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -1057,16 +1058,51 @@ def _interrupt_after() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _terminate_as_interrupt() -> Iterator[None]:
-    """Let SIGTERM (kill, a scheduler, a container stopping) interrupt like Ctrl-C does, so a run
-    being written removes its staging folder and exits 130 instead of dying mid-write."""
+def _signals_as_interrupt() -> Iterator[list[int]]:
+    """Let Ctrl-C (SIGINT) and SIGTERM (kill, a scheduler, a container stopping) interrupt at any
+    moment from :func:`main`'s first line, so a folder being written removes its staging folder and
+    the command exits 130 instead of dying mid-write or printing a traceback.
+
+    Yields the signals received. numpy and casadi wrap a KeyboardInterrupt raised inside their calls
+    (``SystemError: ... returned a result with an exception set``), and IPOPT swallows it; an
+    exception raised once a signal was received is the interrupt, whatever its type. A signal the
+    process was started ignoring (``nohup``) stays ignored.
+    """
+    received: list[int] = []
 
     def interrupt(signum: int, frame: Any) -> None:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process
+        received.append(signum)
+        if signum == signal.SIGTERM:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process
         raise KeyboardInterrupt
 
-    with _handling(signal.SIGTERM, interrupt):
+    previous = {}
+    try:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(signum) != signal.SIG_IGN:
+                previous[signum] = signal.signal(signum, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        pass
+    try:
+        yield received
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+@contextlib.contextmanager
+def _one_line_warnings() -> Iterator[None]:
+    """A warning (no compiler: the Python fallback; an unwritable compile cache) is one
+    ``warning: <message>`` line on stderr, not Python's two with the source line that warned."""
+
+    def line(message: Warning | str, *args: Any, **kwargs: Any) -> str:
+        return f"warning: {' '.join(str(message).split())}\n"
+
+    previous, warnings.formatwarning = warnings.formatwarning, line
+    try:
         yield
+    finally:
+        warnings.formatwarning = previous
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1075,17 +1111,22 @@ def main(argv: list[str] | None = None) -> int:
     _tolerant(sys.stderr)
     argv = sys.argv[1:] if argv is None else argv
     early: dict[str, ForkedWriter] = {}
-    try:
-        _early_writers(argv, early)  # forked first: their imports overlap everything below
-        return _main(argv, early)
-    except KeyboardInterrupt:  # during the start-up imports (_main handles it from then on)
-        return EXIT_INTERRUPTED
-    finally:
-        for writer in early.values():
-            writer.cancel()
+    with _signals_as_interrupt() as received, _one_line_warnings():
+        try:
+            _early_writers(argv, early)  # forked first: their imports overlap everything below
+            return _main(argv, early, received)
+        except KeyboardInterrupt:
+            return EXIT_INTERRUPTED
+        except Exception:
+            if received:  # the interrupt, wrapped by the library it was raised in
+                return EXIT_INTERRUPTED
+            raise
+        finally:
+            for writer in early.values():
+                writer.cancel()
 
 
-def _main(argv: list[str], early: dict[str, ForkedWriter]) -> int:
+def _main(argv: list[str], early: dict[str, ForkedWriter], received: list[int]) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -1095,11 +1136,10 @@ def _main(argv: list[str], early: dict[str, ForkedWriter]) -> int:
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     args.early_writers = early
     try:
-        with _terminate_as_interrupt():
-            return args.handler(args, sys.stdout)
-    except KeyboardInterrupt:
-        return EXIT_INTERRUPTED
+        return args.handler(args, sys.stdout)
     except CraneSimError as exc:
+        if received:  # a failure the interrupt caused (a solver stopped mid-call)
+            return EXIT_INTERRUPTED
         print(f"error: {_message(exc, getattr(args, 'source', None))}", file=sys.stderr)
         bad_input = isinstance(exc, ScenarioError | OutputFolderError)
         return EXIT_BAD_INPUT if bad_input else EXIT_FAILED

@@ -248,6 +248,52 @@ def test_keyboard_interrupt_exit_130_quietly(tmp_path: Path, monkeypatch, capsys
     assert not out.exists()
 
 
+@pytest.mark.parametrize("where", ["crane_sim.cli._early_writers", "crane_sim.cli.build_parser"])
+def test_ctrl_c_before_the_command_starts_exits_130_quietly(
+    tmp_path: Path, monkeypatch, capsys, where: str
+) -> None:
+    """Ctrl-C while the writers fork or the parser's imports load (the first second of a run)."""
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(where, interrupted)
+    out = tmp_path / "out"
+    assert main(["run", str(MANEUVER1), *FAST, "--out", str(out)]) == 130
+    assert capsys.readouterr().err == ""
+    assert not out.exists()
+
+
+def test_an_interrupt_wrapped_by_a_library_exits_130_quietly(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    """numpy and casadi turn a KeyboardInterrupt raised inside their calls into SystemError (the
+    plan command's Ctrl-C printed 40 lines of it and exited 1)."""
+
+    def wrapped(scenario):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)  # the handler raises KeyboardInterrupt here
+            time.sleep(5)
+        except KeyboardInterrupt as exc:
+            raise SystemError(
+                "<function DM.__array__> returned a result with an exception set"
+            ) from exc
+
+    monkeypatch.setattr(crane_sim.runner, "run", wrapped)
+    out = tmp_path / "out"
+    assert main(["run", str(MANEUVER1), *FAST, "--out", str(out)]) == 130
+    assert capsys.readouterr().err == ""
+    assert not out.exists()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+
+
+def test_the_command_line_starts_without_numpy() -> None:
+    """Until main() installs its signal handlers a Ctrl-C is Python's traceback: keep that short."""
+    code = "import sys, crane_sim.cli; print(sorted({'numpy', 'casadi'} & set(sys.modules)))"
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert child.stdout.strip() == "[]"
+
+
 def test_a_bug_keeps_its_traceback(tmp_path: Path, monkeypatch) -> None:
     def broken(scenario):
         raise RuntimeError("a bug")

@@ -161,11 +161,11 @@ def test_a_truncated_crane_library_with_no_compiler_runs_on_python(tmp_path) -> 
         _truncate(library)
     env = {**os.environ, "CRANE_SIM_CACHE": str(seeded), "CC": "/bin/false"}
     cmd = [sys.executable, "-m", "crane_sim", "run", "maneuver2_line", "--dt", "0.1",
-           "--no-figures", "--no-rerun", "--out", str(tmp_path / "run")]  # fmt: skip
+           "--no-figures", "--no-rerun", "-q", "--out", str(tmp_path / "run")]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr.count("RuntimeWarning") == 1, proc.stderr
-    assert "casadi's virtual machine" in proc.stderr
+    [line] = proc.stderr.splitlines()  # one line: not Python's second with the source that warned
+    assert line.startswith("warning: C compilation failed") and "casadi's virtual machine" in line
     assert (tmp_path / "run" / "trajectory.csv").is_file()
 
 

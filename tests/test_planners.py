@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import threading
 import tomllib
 from dataclasses import replace
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from conftest import one_error_line
@@ -254,6 +258,44 @@ def test_plan_command_writes_a_runnable_plan(tmp_path: Path, capsys, monkeypatch
     assert main(["plan", str(scenario), "--out", str(tmp_path / "bad")]) == 1
     assert "limits.inputs.M_w = 10 N·m is below" in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "bad").exists()
+
+
+def test_ctrl_c_inside_ipopt_stops_the_plan_and_exits_130(
+    tmp_path: Path, capsys, monkeypatch
+) -> None:
+    """casadi swallows a KeyboardInterrupt raised inside IPOPT (status NonIpopt_Exception_Thrown):
+    the optimal planner fell back to the profile plan, wrote it and exited 0 after a Ctrl-C."""
+    real = ca.nlpsol
+
+    class CtrlCDuringTheSolve:
+        def __init__(self, solver: ca.Function) -> None:
+            self.solver = solver
+
+        def stats(self) -> dict:
+            return self.solver.stats()
+
+        def __call__(self, **args):
+            inside, done = threading.Event(), threading.Event()
+
+            def ctrl_c() -> None:
+                if inside.wait(5.0) and not done.wait(0.02):  # 20 ms into IPOPT
+                    os.kill(os.getpid(), signal.SIGINT)
+
+            threading.Thread(target=ctrl_c, daemon=True).start()
+            inside.set()
+            try:
+                return self.solver(**args)
+            finally:
+                done.set()
+
+    monkeypatch.setattr(ca, "nlpsol", lambda *a, **k: CtrlCDuringTheSolve(real(*a, **k)))
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(PLAN_SCENARIO, encoding="utf-8")
+    out = tmp_path / "plan"
+    assert main(["plan", str(scenario), "--method", "optimal", "--out", str(out), "-q"]) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error:" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]
 
 
 def test_a_failed_check_run_keeps_the_plan_and_exits_1(tmp_path: Path, capsys, monkeypatch) -> None:

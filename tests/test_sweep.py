@@ -17,6 +17,7 @@ import pytest
 from conftest import one_error_line
 
 import crane_sim.runner
+import crane_sim.studies.sweep
 from crane_sim.cli import main
 from crane_sim.errors import ScenarioError
 from crane_sim.io.folders import OutputFolderError
@@ -24,6 +25,7 @@ from crane_sim.io.scenario import load_scenario
 from crane_sim.io.toml_writer import dump_toml, scenario_toml
 from crane_sim.studies import MAX_CASES, Sweep, load_sweep
 from crane_sim.studies.cases import case_scenario, check_size, iter_cases
+from crane_sim.studies.engine import ClusterError
 from crane_sim.studies.report import failure_counts, format_percentiles, merit_stats, merits
 from crane_sim.studies.spec import parse_sweep
 from crane_sim.studies.store import PART_CSV, PartStore
@@ -421,6 +423,37 @@ def test_part_store_keeps_whole_rows_and_refuses_to_mix_sweeps(tmp_path: Path) -
     other = load_sweep(sweep_file(tmp_path / "other", SAMPLE.replace("seed = 7", "seed = 9")))
     with pytest.raises(OutputFolderError, match="another sweep"):
         PartStore.open(folder, other, columns, resume=True)
+
+
+def test_a_part_store_where_no_case_finished_does_not_stand_in_the_way(tmp_path: Path) -> None:
+    """A sweep stopped before its first case finished (unreachable scheduler, kill, Ctrl-C) left a
+    DIR.partial that refused the next run: 'holds 0 finished cases ... pass --resume'."""
+    sweep = load_sweep(sweep_file(tmp_path, SAMPLE))
+    columns = sweep_columns(sweep)
+    folder = tmp_path / "out.partial"
+    PartStore.open(folder, sweep, columns, resume=False).close()
+    with (folder / PART_CSV).open("a") as fh:  # killed in the middle of the first row
+        fh.write("sample=0,1.5,0.0")
+    store = PartStore.open(folder, sweep, columns, resume=False)
+    assert store.rows == {} and store.resumed == 0
+    store.close()
+    other = load_sweep(sweep_file(tmp_path / "other", SAMPLE.replace("seed = 7", "seed = 9")))
+    PartStore.open(folder, other, sweep_columns(other), resume=False).close()  # nothing to lose
+    assert json.loads((folder / "sweep.json").read_text())["fingerprint"] == other.fingerprint()
+
+
+def test_a_sweep_that_cannot_reach_its_cluster_keeps_no_partial_folder(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    def unreachable(*args):
+        raise ClusterError("cannot reach the Dask scheduler at tcp://127.0.0.1:1")
+
+    monkeypatch.setattr(crane_sim.studies.sweep, "dask_cluster", unreachable)
+    out = tmp_path / "out"
+    path = sweep_file(tmp_path, '[grid]\n"control.beta" = [10]\n')
+    assert main(["sweep", str(path), "--out", str(out), "-q"]) == 1
+    assert "cannot reach the Dask scheduler" in one_error_line(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "tiny.toml"]
 
 
 def test_cli_sweep_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path, capsys) -> None:

@@ -27,6 +27,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from crane_sim.errors import SolverError
 from crane_sim.plan.flat_map import FlatMap
 from crane_sim.plan.limits import Limit
 from crane_sim.plan.splines import TimedSpline, spline_basis
@@ -35,6 +36,11 @@ __all__ = ["Bounds", "SampleConstraints", "SampledProblem"]
 
 #: Derivative orders of the load path a sample needs (γ .. γ⁗).
 ORDERS = 5
+
+
+INTERRUPTED = "NonIpopt_Exception_Thrown"
+"""IPOPT's status when an exception left its callbacks; this NLP's casadi functions raise none but
+the KeyboardInterrupt of a Ctrl-C (casadi prints WARNING("KeyboardInterruptException"))."""
 
 
 @dataclass
@@ -208,6 +214,11 @@ class SampledProblem:
         when ``start`` is None; a warm start that fails is retried cold once.
 
         Returns the node path (None when IPOPT did not succeed) and IPOPT's statistics.
+
+        Raises:
+            SolverError: IPOPT stopped on an exception inside its callbacks: casadi's report of a
+                Ctrl-C during the solve (it swallows the KeyboardInterrupt), which must stop the
+                planner rather than let it fall back and write a plan.
         """
         lower, upper, slope2 = self.constraints.row_bounds(bounds)
         count = self.samples.size
@@ -225,6 +236,10 @@ class SampledProblem:
         solver = self._solvers["warm" if warm else "cold"]
         solution = solver(**args)
         stats = solver.stats()
+        if stats.get("return_status") == INTERRUPTED:
+            raise SolverError(
+                f"IPOPT stopped on an exception in its callbacks ({INTERRUPTED}: a Ctrl-C or SIGTERM)"
+            )
         ok = bool(stats.get("success"))
         info = {
             "return_status": stats.get("return_status"),

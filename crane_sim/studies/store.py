@@ -84,14 +84,21 @@ class PartStore:
     def open(cls, folder: Path, sweep: Sweep, columns: list[str], resume: bool) -> PartStore:
         """Start ``folder`` (empty), or with ``resume`` continue the interrupted sweep kept there.
 
+        A ``folder`` in which no case finished is started over.
+
         Raises:
             OutputFolderError: ``folder`` holds an interrupted sweep and ``resume`` is not set
                 (nothing is deleted), it belongs to another sweep, or it is not a sweep's folder.
         """
         folder = Path(folder)
         fingerprint = sweep.fingerprint()
-        if folder.exists():
-            kept = cls._describe(folder)
+        kept = cls._describe(folder) if folder.exists() else None
+        if kept is not None and not cls._read_rows(folder):
+            # no case finished (the scheduler was unreachable, a kill before the first case
+            # ended): nothing to keep or resume, so it does not stand in the way
+            shutil.rmtree(folder)
+            kept = None
+        if kept is not None:
             if kept.get("fingerprint") != fingerprint or kept.get("columns") != columns:
                 raise OutputFolderError(
                     f"{folder} holds the finished cases of another sweep (different cases or "
@@ -127,17 +134,21 @@ class PartStore:
         return kept
 
     @staticmethod
-    def _read_rows(folder: Path, columns: list[str]) -> dict[str, dict[str, str]]:
-        """The whole rows of the part file; a last row cut short by a kill is cut off the file."""
+    def _read_rows(folder: Path, columns: list[str] | None = None) -> dict[str, dict[str, str]]:
+        """The whole rows of the part file (with ``columns``, or its own header when None); a last
+        row cut short by a kill is cut off the file."""
         path = folder / PART_CSV
-        text = path.read_text(encoding="utf-8")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:  # killed between sweep.json and the part file
+            return {}
         if not text.endswith("\n"):
             text = text[: text.rfind("\n") + 1]
             path.write_text(text, encoding="utf-8")
         reader = csv.DictReader(io.StringIO(text))
         rows = {}
         for row in reader:
-            if list(row) == columns and None not in row.values():
+            if list(row) == (columns or reader.fieldnames) and None not in row.values():
                 rows[row["case"]] = row
         return rows
 

@@ -408,7 +408,10 @@ def _run_missing(
     except KeyboardInterrupt:
         raise SweepInterrupted(len(store.rows), total, store.folder if target else None) from None
     except CraneSimError as exc:
-        if target is None or not store.rows:
+        if not store.rows:  # nothing finished (e.g. no scheduler there): nothing kept to resume
+            store.remove()
+            raise
+        if target is None:
             raise
         raise ClusterError(
             f"{one_line(str(exc))}; the {len(store.rows)} finished cases are kept in "
