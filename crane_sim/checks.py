@@ -9,9 +9,12 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import os
 import re
+import stat
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -302,3 +305,30 @@ def sub_table(data: Mapping[str, Any], key: str, where: str) -> dict[str, Any] |
 
 def one_line(text: str) -> str:
     return " ".join(text.split())
+
+
+_FILE_KINDS = {
+    stat.S_ISDIR: "a folder",
+    stat.S_ISCHR: "a character device",
+    stat.S_ISBLK: "a block device",
+    stat.S_ISFIFO: "a named pipe",
+    stat.S_ISSOCK: "a socket",
+}
+
+
+def regular_file(path: Path, what: str, key: str | None = None) -> None:
+    """``path`` must be an existing, readable regular file, else one line saying what it is
+    (/dev/null is a character device, not a missing file; a named pipe would block the reader).
+    Messages start with ``key`` where given (the ``crane.urdf`` that named the file)."""
+    start = f"{key}: " if key else ""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise ScenarioError(f"{start or what + ' '}file not found: {path}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{start}cannot read {path}: {exc.strerror}") from None
+    for test, kind in _FILE_KINDS.items():
+        if test(mode):
+            raise ScenarioError(f"{start}{path} is {kind}, not a {what} file")
+    if not os.access(path, os.R_OK):
+        raise ScenarioError(f"{start}cannot read {path}: permission denied")

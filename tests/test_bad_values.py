@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import typing
 from pathlib import Path
 
@@ -349,6 +350,18 @@ def test_run_needs_a_scenario() -> None:
     for value in (None, "scenarios/maneuver1_cylindrical.toml", {}):
         with pytest.raises(ScenarioError, match=r"run\(\) needs a Scenario.*load_scenario"):
             crane_sim.run(value)  # type: ignore[arg-type]
+
+
+def test_a_scenario_file_that_is_not_a_file_is_named_for_what_it_is(tmp_path: Path, capsys) -> None:
+    """/dev/null was 'scenario file not found'; a named pipe must not block the reader."""
+    pipe = tmp_path / "pipe.toml"
+    os.mkfifo(pipe)
+    for path, kind in (("/dev/null", "a character device"), (pipe, "a named pipe")):
+        assert main(["validate", str(path)]) == 2
+        assert f"{path} is {kind}, not a scenario file" in one_error_line(capsys.readouterr().err)
+    for value in (None, 42):
+        with pytest.raises(ScenarioError, match="a scenario is a file's path or a shipped"):
+            load_scenario(value)  # type: ignore[arg-type]
 
 
 def test_loader_messages_start_with_the_file(tmp_path: Path) -> None:

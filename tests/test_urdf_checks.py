@@ -52,6 +52,37 @@ CASES = {
         "",
         "link 'trolley': could not convert string to float: 'ten'",
     ),
+    # issue 10: each was exit 0 with a wrong answer (Pinocchio takes them, or drops a NaN mass)
+    "negative inertia": (
+        CRANE.replace('izz="480.0"', 'izz="-480.0"'),
+        "",
+        "link 'bridge': <inertia> has principal moments [-480, 10, 470] kg·m²; they must be >= 0",
+    ),
+    "inertia against the triangle inequality": (
+        CRANE.replace('ixx="10.0"', 'ixx="5.0"'),
+        "",
+        "[5, 470, 480] kg·m²; they must be >= 0 and <= 1e+09 kg·m² and each at most the sum",
+    ),
+    "infinite inertia": (
+        CRANE.replace('izz="480.0"', 'izz="inf"'),
+        "",
+        "link 'bridge': <inertia> must be finite, got izz = inf",
+    ),
+    "overflowing axis": (  # was a second stderr line: numpy's overflow warning
+        CRANE.replace('<axis xyz="1 0 0"/>', '<axis xyz="1e308 1e308 0"/>', 1),
+        "",
+        "joint 's': <axis xyz> [1e+308, 1e+308, 0.0] has no direction (its length is inf",
+    ),
+    "NaN mass": (
+        CRANE.replace('<mass value="500.0"/>', '<mass value="nan"/>'),
+        "",
+        "link 'bridge': <mass value> must be >= 0 and <= 1e+07 kg, got nan",
+    ),
+    "negative mass": (
+        CRANE.replace('<mass value="10.0"/>', '<mass value="-10.0"/>'),
+        "",
+        "link 'trolley': <mass value> must be >= 0 and <= 1e+07 kg, got -10.0",
+    ),
     "child link missing": (
         CRANE.replace('<child link="load"/>', '<child link="lode"/>'),
         "",
@@ -137,6 +168,7 @@ CASES = {
 }
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # the CLI would print it: a second line
 @pytest.mark.parametrize(("urdf", "crane", "expected"), CASES.values(), ids=CASES.keys())
 def test_a_broken_crane_is_one_line_naming_the_element(tmp_path, urdf, crane, expected) -> None:
     assert expected in scenario_error(tmp_path, urdf, crane)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -38,6 +39,7 @@ from crane_sim.checks import (
     number,
     one_line,
     optional_number,
+    regular_file,
     show,
     sub_table,
     vector3,
@@ -851,9 +853,7 @@ def parse_scenario(
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:
     """The TOML table of ``path`` (a ``what`` file); ScenarioError naming the file otherwise."""
-    if not path.is_file():
-        where = "is a folder, not a file" if path.is_dir() else "not found"
-        raise ScenarioError(f"{what} file {where}: {path}")
+    regular_file(path, what)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
@@ -914,6 +914,10 @@ def resolve_shipped(spec: str | Path, folder: Path, what: str) -> Path:
     Raises:
         ScenarioError: neither a file nor a shipped one; the message lists the shipped ones.
     """
+    if not isinstance(spec, str | os.PathLike):
+        raise ScenarioError(
+            f"a {what} is a file's path or a shipped {what}'s name, got {show(spec)}"
+        )
     path = Path(spec).expanduser()
     if path.exists() and not path.is_dir():
         return path

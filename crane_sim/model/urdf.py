@@ -16,7 +16,6 @@ import contextlib
 import logging
 import os
 import re
-import stat
 import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -27,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 from lxml import etree
 
-from crane_sim.checks import one_line, show, suggest
+from crane_sim.checks import BOUNDS, Bounds, one_line, regular_file, show, suggest
 from crane_sim.errors import ScenarioError
 
 __all__ = [
@@ -42,12 +41,6 @@ __all__ = [
 
 MOVABLE_TYPES = ("revolute", "prismatic")
 """Joint types a crane may move on (one coordinate each, with limits)."""
-_FILE_KINDS = {
-    stat.S_ISCHR: "a character device",
-    stat.S_ISBLK: "a block device",
-    stat.S_ISFIFO: "a named pipe",
-    stat.S_ISSOCK: "a socket",
-}
 
 
 @dataclass(frozen=True)
@@ -128,23 +121,6 @@ class UrdfFile:
         return ", ".join(self.links[:limit]) + more
 
 
-def _check_path(path: Path, key: str) -> None:
-    """The path must be an existing regular file; else say what it is."""
-    try:
-        mode = path.stat().st_mode
-    except FileNotFoundError:
-        raise ScenarioError(f"{key}: file not found: {path}") from None
-    except OSError as exc:
-        raise ScenarioError(f"{key}: cannot read {path}: {exc.strerror}") from None
-    if stat.S_ISDIR(mode):
-        raise ScenarioError(f"{key}: {path} is a folder, not a URDF file")
-    for test, kind in _FILE_KINDS.items():
-        if test(mode):
-            raise ScenarioError(f"{key}: {path} is {kind}, not a URDF file")
-    if not os.access(path, os.R_OK):
-        raise ScenarioError(f"{key}: cannot read {path}: permission denied")
-
-
 def _xml_root(path: Path, key: str) -> tuple[str, etree._Element]:
     """The file's text and root element, parsed strictly (no recovery of a broken document)."""
     try:
@@ -205,9 +181,13 @@ def _joints(robot, root: etree._Element, where: str) -> dict[str, UrdfJoint]:
         element = elements[name]
         axis = np.array([0.0, 0.0, 1.0] if joint.axis is None else joint.axis, dtype=float)
         if joint.type in MOVABLE_TYPES:
-            norm = float(np.linalg.norm(axis))
+            with np.errstate(over="ignore", under="ignore"):  # named below, not a warning line
+                norm = float(np.linalg.norm(axis))
             if not np.isfinite(norm) or norm == 0.0:
-                raise ScenarioError(f"{here}: <axis xyz> {show(list(axis))} has no direction")
+                raise ScenarioError(
+                    f"{here}: <axis xyz> {show(axis.tolist())} has no direction (its length is "
+                    f"{norm:g}: give a unit vector)"
+                )
             axis = axis / norm
         limit = element.find("limit")
         values: dict[str, float | None] = dict.fromkeys(("lower", "upper", "velocity", "effort"))
@@ -333,6 +313,43 @@ def _parse(root: etree._Element, where: str):
     return robot
 
 
+LINK_MASS = Bounds(0.0, BOUNDS["crane.bridge_mass"].high, "kg")
+LINK_INERTIA = Bounds(0.0, BOUNDS["crane.bridge_inertia"].high, "kg·m²")
+"""A link's ``<mass>`` and principal moments of ``<inertia>``: as much as a [crane] override allows."""
+
+
+def _check_inertials(robot, where: str) -> None:
+    """Every ``<inertial>`` a physical body: a mass in :data:`LINK_MASS`, an inertia tensor with
+    finite entries whose principal moments are in :data:`LINK_INERTIA` and obey the triangle
+    inequality (each at most the sum of the other two). Pinocchio takes a negative or infinite
+    inertia as it is (or drops a NaN mass), and the run ends with exit 0 and a wrong answer."""
+    for link in robot.links:
+        inertial = link.inertial
+        if inertial is None:
+            continue
+        here = f"{where}: link {link.name!r}"
+        mass = float(inertial.mass if inertial.mass is not None else 0.0)
+        if not (np.isfinite(mass) and LINK_MASS.allows(mass)):
+            raise ScenarioError(
+                f"{here}: <mass value> must be {LINK_MASS.describe()}, got {show(mass)}"
+            )
+        tensor = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia)
+        entries = dict(zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"),
+                           tensor[(0, 1, 2, 0, 0, 1), (0, 1, 2, 1, 2, 2)].tolist(), strict=True))  # fmt: skip
+        bad = [f"{k} = {show(v)}" for k, v in entries.items() if not np.isfinite(v)]
+        if bad:
+            raise ScenarioError(f"{here}: <inertia> must be finite, got {', '.join(bad)}")
+        moments = np.linalg.eigvalsh(tensor)  # ascending
+        slack = 1e-9 * max(abs(moments).max(), 1e-12)
+        physical = moments[0] >= -slack and moments[2] <= moments[0] + moments[1] + slack
+        if not (physical and LINK_INERTIA.allows(float(moments[2]))):
+            shown = ", ".join(f"{m:.6g}" for m in moments)
+            raise ScenarioError(
+                f"{here}: <inertia> has principal moments [{shown}] kg·m²; they must be "
+                f"{LINK_INERTIA.describe()} and each at most the sum of the other two"
+            )
+
+
 def _visual_bounds(robot, joints: dict, parent_joint: dict[str, str]):
     """The world box around the visual boxes, cylinders and spheres of every link at q = 0."""
     origins = {
@@ -377,6 +394,7 @@ def _read(path: Path, key: str, stamp: tuple[int, int]) -> UrdfFile:
     xml, root = _xml_root(path, key)
     where = f"{key}: {path}"
     robot = _parse(root, where)
+    _check_inertials(robot, where)
     links = tuple(link.name for link in robot.links)
     if not links:
         raise ScenarioError(f"{where}: the file has no <link>")
@@ -405,7 +423,7 @@ def read_urdf(path: str | Path, key: str = "crane.urdf") -> UrdfFile:
             not well-formed XML, not a <robot>, bad numbers, links and joints not one tree.
     """
     path = Path(path)
-    _check_path(path, key)
+    regular_file(path, "URDF", key)
     info = path.stat()
     return _read(path.resolve(), key, (info.st_mtime_ns, info.st_size))
 
