@@ -198,11 +198,15 @@ def test_a_table_scenario_reads_its_csv_file_and_reports_the_fit(tmp_path) -> No
         ('kind = "table"\npoints = [[5.0, 0.0, -5.0], [1.0, 3.0, -4.0]]',
          'kind = "table" needs trajectory.times and trajectory.points, or trajectory.file'),
         ('kind = "table"\nfile = "missing.csv"', "trajectory.file = 'missing.csv': file not found"),
+        # issue 10: /dev/null was 'file not found'; a bad header named the file twice
+        ('kind = "table"\nfile = "/dev/null"', "trajectory.file: /dev/null is a character device, not a CSV"),
+        ('kind = "table"\nfile = "short.csv"', r"case.toml: trajectory.file = \S*short.csv: the header must name the columns t, x, y, z; missing z .header: t, x, y.$"),
         ('kind = "line"\npoints = [[5.0, 0.0, -5.0]]', "trajectory.points is not used"),
     ],
 )  # fmt: skip
 def test_bad_trajectory_tables_name_the_key(tmp_path, table: str, message: str) -> None:
     from crane_sim.errors import ScenarioError
 
+    (tmp_path / "short.csv").write_text("t,x,y\n0,1,2\n")
     with pytest.raises(ScenarioError, match=message.replace("[", r"\[")):
         _scenario(tmp_path, f"[trajectory]\n{table}\n")

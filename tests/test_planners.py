@@ -149,6 +149,17 @@ def test_plan_json_holds_no_infinity(heavy, short_path, profile_plan, tmp_path: 
     assert plan["duration"] == pytest.approx(profile_plan.duration)
 
 
+def test_a_timed_path_that_leaves_the_reach_names_its_point_not_the_start(heavy) -> None:
+    """Times [0, 1e-9, 10] make the spline through the points overshoot by 1e28 m: the message
+    blamed 'the start [5.0, 0.0, -5.0] m', which is in reach (the error's time was 0 for any point)."""
+    flat, _ = heavy
+    points = [(5.0, 0.0, -5.0), (4.0, 1.0, -4.0), (4.0, 3.0, -3.5)]
+    path = make_path("waypoints", points[0], points[-1], 10.0, 2.5, points=points,
+                     times=(0.0, 1e-9, 10.0))  # fmt: skip
+    with pytest.raises(InfeasibleMotionError, match=r"the path leaves the crane's reach: .* at \["):
+        plan_profile(flat, path, resolve_limits(Limits(), flat.system))
+
+
 @pytest.mark.parametrize(
     ("limits", "points", "message"),
     [

@@ -456,6 +456,18 @@ def test_a_sweep_that_cannot_reach_its_cluster_keeps_no_partial_folder(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "tiny.toml"]
 
 
+def test_an_out_whose_partial_folder_name_is_too_long_is_refused_up_front(
+    tmp_path: Path, capsys
+) -> None:
+    """250 characters fit a folder name but not with '.partial': a traceback once cases ran."""
+    path = sweep_file(tmp_path, '[grid]\n"control.beta" = [10]\n')
+    out = tmp_path / ("b" * 250)
+    assert main(["sweep", str(path), "--out", str(out), "-q"]) == 2
+    line = one_error_line(capsys.readouterr().err)
+    assert ".partial: a name in the path is longer than the file system allows" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "tiny.toml"]
+
+
 def test_cli_sweep_refuses_a_folder_that_is_not_a_sweep(tmp_path: Path, capsys) -> None:
     path = sweep_file(tmp_path, '[grid]\n"control.beta" = [10]\n')
     out = tmp_path / "mine"

@@ -71,8 +71,11 @@ class OutputWriteError(CraneSimError):
 # --------------------------------------------------------------------------------------------------
 
 
-def check_output_folder(folder: str | Path, kind: str) -> None:
+def check_output_folder(folder: str | Path, kind: str, siblings: tuple[str, ...] = ()) -> None:
     """Refuse, before any work, a folder that a ``kind`` output ("run", "sweep") must not replace.
+
+    ``siblings`` are the suffixes of folders the output keeps beside it (a sweep's ``.partial``):
+    their names must be usable too (not longer than the file system allows).
 
     Raises:
         OutputFolderError: one line naming the folder and the reason: a symbolic link, a file, the
@@ -102,6 +105,8 @@ def check_output_folder(folder: str | Path, kind: str) -> None:
         if not existing.is_dir():
             raise OutputFolderError(f"{where}: {existing} is a file, not a folder")
         _probe_writable(existing, where)
+    for suffix in siblings:  # found only when the output is half done otherwise
+        _nearest_existing(target.with_name(target.name + suffix), where)
 
 
 def _shown(path: str | Path) -> str:

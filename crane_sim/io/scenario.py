@@ -682,11 +682,12 @@ def _read_table_file(raw: Any, base_dir: Path) -> tuple[Path, list[float], list[
         raise ScenarioError(f"trajectory.file must be a path string, got {show(raw)}")
     path = Path(raw).expanduser()
     path = (path if path.is_absolute() else base_dir / path).resolve()
-    if not path.is_file():
+    if not path.exists():
         raise ScenarioError(
             f"trajectory.file = {show(str(raw))}: file not found (looked for {path}; relative "
             f"paths are resolved against the scenario's folder {base_dir})"
         )
+    regular_file(path, "CSV", "trajectory.file")
     try:
         with path.open(encoding="utf-8") as handle:
             header = [h.strip() for h in handle.readline().split(",")]
@@ -697,6 +698,8 @@ def _read_table_file(raw: Any, base_dir: Path) -> tuple[Path, list[float], list[
                     f"missing {', '.join(missing)} (header: {', '.join(header)})"
                 )
             rows = np.loadtxt(handle, delimiter=",", ndmin=2)
+    except ScenarioError:
+        raise
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ScenarioError(
             f"trajectory.file = {path}: cannot read it: {one_line(str(exc))}"

@@ -363,7 +363,8 @@ class RopeKinematics:
         ``newton`` replaces :meth:`solve` (its compiled twin: the same iterations).
 
         Raises:
-            InfeasibleMotionError: no start converges (``what`` names the sample).
+            InfeasibleMotionError: no start converges (``what`` names the sample; the error's
+                time is ``time`` for one target, None for many).
         """
         targets = np.asarray(target, dtype=float).reshape(6, -1)
         count = targets.shape[1]
@@ -385,7 +386,7 @@ class RopeKinematics:
                 f"no crane pose at {what}: none puts the load at "
                 f"{np.round(missed[:3], 6).tolist()} m with the rope along "
                 f"{np.round(missed[3:], 6).tolist()} (a singular pose of the crane?)",
-                time=time,
+                time=time if count == 1 else None,  # of many targets the time is not known here
             )
         return q[:, 0] if np.ndim(target) == 1 else q
 

@@ -256,8 +256,10 @@ def check_requestable(
     try:
         rest = flat.solve(reference, np.arange(t.size))
     except InfeasibleMotionError as exc:
+        if exc.time is None:  # the sample is not known: the error names the point
+            raise InfeasibleMotionError(f"the path leaves the crane's reach: {exc}") from exc
         raise InfeasibleMotionError(
-            f"{where(int(exc.time or 0))} is out of the crane's reach: no crane pose holds the "
+            f"{where(int(exc.time))} is out of the crane's reach: no crane pose holds the "
             "load there at rest"
         ) from exc
     model = flat.system.model

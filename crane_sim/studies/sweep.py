@@ -56,7 +56,13 @@ from crane_sim.studies.report import (
     worst_row,
 )
 from crane_sim.studies.spec import Sweep, format_value, jsonable
-from crane_sim.studies.store import CASES_DIR, PartStore, case_folder_name, partial_folder
+from crane_sim.studies.store import (
+    CASES_DIR,
+    PARTIAL_SUFFIX,
+    PartStore,
+    case_folder_name,
+    partial_folder,
+)
 from crane_sim.studies.worker import (
     ERROR_COLUMNS,
     LIMIT_USE,
@@ -242,7 +248,7 @@ def case_row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
 
 def check_sweep_folder(folder: str | Path) -> None:
     """Refuse to let a sweep replace anything but an earlier sweep folder (OutputFolderError)."""
-    check_output_folder(folder, "sweep")
+    check_output_folder(folder, "sweep", siblings=(PARTIAL_SUFFIX,))
 
 
 def _progress_bar(total: int, initial: int, desc: str, progress: bool) -> Any:
