@@ -1061,7 +1061,9 @@ def _interrupt_after() -> Iterator[None]:
 def _signals_as_interrupt() -> Iterator[list[int]]:
     """Let Ctrl-C (SIGINT) and SIGTERM (kill, a scheduler, a container stopping) interrupt at any
     moment from :func:`main`'s first line, so a folder being written removes its staging folder and
-    the command exits 130 instead of dying mid-write or printing a traceback.
+    the command exits 130 instead of dying mid-write or printing a traceback. Before it only
+    Python's start-up and ``import crane_sim.cli`` (kept free of numpy) run; there a Ctrl-C is
+    still Python's own for the ``crane-sim`` script (``python -m crane_sim`` catches it).
 
     Yields the signals received. numpy and casadi wrap a KeyboardInterrupt raised inside their calls
     (``SystemError: ... returned a result with an exception set``), and IPOPT swallows it; an
