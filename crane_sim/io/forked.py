@@ -25,7 +25,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from crane_sim.checks import one_line
 from crane_sim.errors import CraneSimError
 from crane_sim.io.folders import OutputWriteError
 
@@ -131,6 +130,8 @@ class ForkedWriter:
         error = self._failure(_read_all(self._outbox), self._reap())
         if isinstance(error, ImportError | KeyboardInterrupt):
             raise error
+        from crane_sim.checks import one_line  # numpy: not imported at the command line's start
+
         raise ImportError(one_line(f"{type(error).__name__}: {error}"))
 
     def configure(self, **kwargs: Any) -> None:
@@ -167,6 +168,8 @@ class ForkedWriter:
         if isinstance(error, CraneSimError | KeyboardInterrupt):
             raise error
         what = "" if isinstance(error, _Died) else f"{type(error).__name__}: "
+        from crane_sim.checks import one_line  # numpy: not imported at the command line's start
+
         raise OutputWriteError(
             one_line(f"the writer {self.module}.{self.function} failed: {what}{error}")
         )
