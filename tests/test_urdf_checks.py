@@ -52,6 +52,26 @@ CASES = {
         "",
         "link 'trolley': could not convert string to float: 'ten'",
     ),
+    "origin not finite": (  # urdfdom would reject it, in its own words
+        CRANE.replace('<origin xyz="0 0 0.1" rpy="0 0 0"/>', '<origin xyz="0 0 inf" rpy="0 0 0"/>'),
+        "",
+        "link 'trolley' <visual> <origin> xyz = '0 0 inf' must be 3 finite numbers",
+    ),
+    "origin with two numbers": (
+        CRANE.replace('<origin xyz="0 0 0.1" rpy="0 0 0"/>', '<origin xyz="0 0.1" rpy="0 0 0"/>'),
+        "",
+        "link 'trolley' <visual> <origin> xyz = '0 0.1' must be 3 finite numbers",
+    ),
+    "hoist written upwards": (
+        CRANE.replace(
+            '<axis xyz="0 0 -1"/>\n    <limit lower="0.3" upper="9.8"',
+            '<axis xyz="0 0 1"/>\n    <limit lower="-9.8" upper="-0.3"',
+        ),
+        "",
+        "the hoist 'l' moves it along [0.0, 0.0, 1.0] (world), not down along gravity [0, 0, -1]; "
+        'write its axis down the rope, from the suspension point to the load: <axis xyz="0 0 -1"/>'
+        ' with <limit lower="0.3" upper="9.8">',
+    ),
     # issue 10: each was exit 0 with a wrong answer (Pinocchio takes them, or drops a NaN mass)
     "negative inertia": (
         CRANE.replace('izz="480.0"', 'izz="-480.0"'),
@@ -101,8 +121,8 @@ CASES = {
     "load not below": (
         CRANE.replace('<axis xyz="0 0 -1"/>', '<axis xyz="1 0 0"/>'),
         "",
-        "the load link 'load' is not below its suspension point at q = 0: the hoist 'l' moves it "
-        "along [1.0, 0.0, 0.0]",
+        "the load link 'load' is not below its suspension point: the hoist 'l' moves it along "
+        "[1.0, 0.0, 0.0]",
     ),
     "missing limit": (
         CRANE.replace('effort="1e5" velocity="2.0"', 'velocity="2.0"'),

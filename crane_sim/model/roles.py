@@ -330,10 +330,19 @@ def _check_geometry(urdf: UrdfFile, model: pin.Model, movable: list[UrdfJoint], 
     offset = float(load @ rope)
     off_axis = float(np.linalg.norm(load - offset * rope))
     if rope @ down < 1.0 - GEOMETRY_TOL:
+        hint = ""
+        if rope @ down < -1.0 + GEOMETRY_TOL:  # along the rope, but from the load up
+            assert hoist.lower is not None and hoist.upper is not None
+            axis = " ".join(f"{0.0 - a:g}" for a in hoist.axis)
+            hint = (
+                f"; write its axis down the rope, from the suspension point to the load: "
+                f'<axis xyz="{axis}"/> with <limit lower="{-hoist.upper:g}" '
+                f'upper="{-hoist.lower:g}">, the rope length'
+            )
         raise ScenarioError(
-            f"{where}: the load link {load_link!r} is not below its suspension point at q = 0: "
-            f"the hoist {hoist.name!r} moves it along {show(np.round(rope, 6).tolist())} (world), "
-            "not down along gravity [0, 0, -1]"
+            f"{where}: the load link {load_link!r} is not below its suspension point: the hoist "
+            f"{hoist.name!r} moves it along {show(np.round(rope, 6).tolist())} (world), not down "
+            f"along gravity [0, 0, -1]{hint}"
         )
     if off_axis > GEOMETRY_TOL:
         raise ScenarioError(

@@ -275,6 +275,36 @@ def _tree(joints: dict[str, UrdfJoint], links: tuple[str, ...], where: str):
     return roots[0], parent_joint
 
 
+def _element_name(element: etree._Element) -> str:
+    """``joint 's' <origin>``: the element's tag under its named link or joint."""
+    parts = []
+    while element is not None and element.tag != "robot":
+        name = element.get("name") if element.tag in ("link", "joint") else None
+        parts.append(f"{element.tag} {name!r}" if name else f"<{element.tag}>")
+        element = element.getparent()
+    return " ".join(parts[::-1])
+
+
+def _check_triples(root: etree._Element, where: str) -> None:
+    """Every ``<origin xyz rpy>`` and ``<axis xyz>`` holds 3 finite numbers (urdfdom would reject
+    a NaN in its own words, yourdfpy a wrong count with numpy's)."""
+    for tag, attributes in (("origin", ("xyz", "rpy")), ("axis", ("xyz",))):
+        for element in root.iter(tag):
+            for attribute in attributes:
+                text = element.get(attribute)
+                if text is None:
+                    continue
+                try:
+                    values = [float(v) for v in text.split()]
+                except ValueError:
+                    values = []
+                if len(values) != 3 or not np.isfinite(values).all():
+                    raise ScenarioError(
+                        f"{where}: {_element_name(element)} {attribute} = {show(text)} must be 3 "
+                        "finite numbers"
+                    )
+
+
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 """The joint types of the URDF specification."""
 
@@ -393,6 +423,7 @@ def _visual_bounds(robot, joints: dict, parent_joint: dict[str, str]):
 def _read(path: Path, key: str, stamp: tuple[int, int]) -> UrdfFile:
     xml, root = _xml_root(path, key)
     where = f"{key}: {path}"
+    _check_triples(root, where)
     robot = _parse(root, where)
     _check_inertials(robot, where)
     links = tuple(link.name for link in robot.links)
