@@ -9,11 +9,13 @@ value comes from the file. The closed form (flat) is the oracle of the DAE (bdf4
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from crane_sim.inverse.servo import ServoEquations
 from crane_sim.io.results import Results, trajectory_columns
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
@@ -156,3 +158,21 @@ def test_mujoco_agrees_with_pinocchio_on_the_users_gantry() -> None:
     crane = CraneModel.from_parameters(CraneParameters(MY_GANTRY, "hook", inputs))
     agreement = dynamics_agreement(crane, count=8)
     assert agreement.mass < 1e-9 and agreement.bias < 1e-9 and agreement.acceleration < 1e-8
+
+
+def test_a_hoist_driven_by_a_force_without_a_winch_holds_the_load_at_rest(tmp_path) -> None:
+    """F_l straight on the hoist: the rest state's Newton started from u = 0, where the swing
+    rows' Jacobian is singular, and failed for most load masses (250 kg: 'static residual inf')."""
+    text = GANTRY_SCENARIO.replace(
+        f'M_w = {{ joint = "hoist", winch_radius = {WINCH_RADIUS}, winch_inertia = 0.2 }}',
+        'F_l = "hoist"',
+    )
+    scenario = load_scenario(write(tmp_path, text)).with_overrides(method="bdf2")
+    results = run(scenario)
+    load = np.vstack([results[c] for c in ("x", "y", "z")])
+    assert np.abs(load - results.extra["reference"][0]).max() < 1e-8
+    assert results["F_l"][0] == pytest.approx(-LOAD_MASS * GRAVITY, rel=1e-12)
+    for mass in (900.0, 1000.0, 2000.0):
+        crane = CraneModel.from_parameters(replace(scenario.crane, load_mass=mass))
+        rest = ServoEquations(crane.system).rest_state(np.array(START))
+        assert rest[-1] == pytest.approx(-mass * GRAVITY, rel=1e-12)

@@ -182,7 +182,12 @@ class ServoEquations:
     def rest_state(self, gamma0: np.ndarray, tol: float = 1e-12) -> np.ndarray:
         """z0 = [q0, 0, u0]: the system at rest holding its output at γ0 (rope vertical for the crane)."""
         system = self.system
-        guess = np.concatenate([system.rest_guess(gamma0), np.zeros(self.n_u)])
+        q_guess = system.rest_guess(gamma0)
+        # u from the static forces at the guess (least squares on Bᵀu = g(q)): Newton from u = 0
+        # starts where the rope holds nothing, and there the swing rows' Jacobian is singular
+        weight = self.inverse_dynamics(q_guess[:, None], *np.zeros((2, self.n, 1)))[:, 0]
+        u_guess = np.linalg.lstsq(system.actuation.T, weight, rcond=None)[0]
+        guess = np.concatenate([q_guess, u_guess])
         solution, residual = self.kernels.rest(guess, gamma0, self.parameters, tol)
         q0, u0 = solution[: self.n], solution[self.n :]
         where = f"at rest holding {list(map(float, gamma0))}"
