@@ -9,6 +9,7 @@ value comes from the file. The closed form (flat) is the oracle of the DAE (bdf4
 from __future__ import annotations
 
 import json
+import warnings
 from dataclasses import replace
 from pathlib import Path
 
@@ -176,3 +177,42 @@ def test_a_hoist_driven_by_a_force_without_a_winch_holds_the_load_at_rest(tmp_pa
         crane = CraneModel.from_parameters(replace(scenario.crane, load_mass=mass))
         rest = ServoEquations(crane.system).rest_state(np.array(START))
         assert rest[-1] == pytest.approx(-mass * GRAVITY, rel=1e-12)
+
+
+PORTAL = DATA / "portal_crane.urdf"
+
+
+def test_a_portal_crane_whose_rope_hangs_from_a_slewing_jib_head(tmp_path) -> None:
+    """Carriers prismatic, then revolute (portal_crane.urdf): the last carrier moves the rope's
+    suspension point on a circle, so its travel direction is that circle's tangent, not its
+    (vertical) axis: with the axis, the side and vertical reactions were NaN and numpy warned."""
+    text = f"""
+[crane]
+urdf = "{PORTAL}"
+load_link = "spreader"
+[crane.inputs]
+F_travel = "gantry_travel"
+M_slew = "slewing"
+M_w = {{ joint = "hoist", winch_radius = 0.4, winch_inertia = 8.0 }}
+[trajectory]
+kind = "line"
+start = [20.0, 2.0, 3.0]
+target = [10.0, 5.0, 6.0]
+duration = 30.0
+accel_time = 8.0
+[solver]
+method = "flat"
+dt = 0.05
+"""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        results = run(load_scenario(write(tmp_path, text)))
+    reactions = results.extra["reactions"]
+    assert np.isfinite(reactions).all()
+    load = np.vstack([results[c] for c in ("x", "y", "z")])
+    assert np.abs(load - results.extra["reference"][0]).max() < 1e-8
+    side, vertical, tension = reactions[:, 0]
+    assert tension == pytest.approx(3000.0 * GRAVITY, rel=1e-12)
+    assert vertical == pytest.approx((2000.0 + 3000.0) * GRAVITY, rel=1e-12)  # jib + spreader
+    assert side == pytest.approx(0.0, abs=1e-9)
+    assert results["M_w"][0] == pytest.approx(-3000.0 * GRAVITY * 0.4, rel=1e-12)

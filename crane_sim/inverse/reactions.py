@@ -9,8 +9,9 @@ motion, Newton's law for the two point masses yields the same λ̄ as (2.10) wit
     trolley:  R = m_t p̈_t − m_t g_vec − T e                       (the structure's force on it)
               λ̄1 = −n · R,   λ̄2 = ẑ_up · R,   n = ẑ_up × a / ‖ẑ_up × a‖
 
-with p̈_t the acceleration of the trolley body's centre of mass and a the trolley's travel axis
-(the last carrier joint's axis; the rotary crane's girder direction, so n = [−sin φ, cos φ, 0]).
+with p̈_t the acceleration of the trolley body's centre of mass and a the direction the last
+carrier moves the suspension point in (the rotary crane's girder, so n = [−sin φ, cos φ, 0]; for
+a rope hanging from a slewing jib's head, the tangent of its circle).
 """
 
 from __future__ import annotations

@@ -262,18 +262,25 @@ class RopeKinematics:
         )
 
     def trolley(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
-        """Suspension point, the trolley body's centre-of-mass acceleration, its travel axis and
-        the rope direction e (3, N), from one pass over the chain."""
+        """Suspension point, the trolley body's centre-of-mass acceleration, its travel and the
+        rope direction e (3, N), from one pass over the chain.
+
+        The travel is the unit direction the last carrier moves the suspension point in: a
+        trolley's rail, or the tangent of the circle a slewing jib's head runs on.
+        """
         chain = self._chain
         frames = chain.frames(q)
         joint, lever = self._trolley
         com = frames.positions[joint] + frames.rotations[joint] @ lever
         acceleration = _apply(chain.point_columns(frames, com, joint), a)
         acceleration += chain.point_bias(frames, com, joint, v)
+        suspension = frames.origins[self._hoist]
+        travel = chain.point_columns(frames, suspension, joint)[:, :, joint]
+        travel /= np.linalg.norm(travel, axis=1, keepdims=True)
         return {
-            "suspension": frames.origins[self._hoist].T,
+            "suspension": suspension.T,
             "com_acceleration": acceleration.T,
-            "travel": frames.axes[joint].T,
+            "travel": travel.T,
             "rope": self._load_and_rope(frames)[1].T,
         }
 
