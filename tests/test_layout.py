@@ -1,6 +1,6 @@
 """The package's folders are the pipeline: a lower wing never imports a higher one.
 
-model ← inverse ← plan ← control ← io ← runner ← studies ← cli, with errors and checks below them all.
+model ← inverse ← plan ← control ← io ← runner ← studies ← cli, with errors, checks and cache below them all.
 Every import is counted, also those inside functions (a lazy import is still a dependency).
 """
 
@@ -16,6 +16,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "crane_sim"
 STAGES = (
     "errors",
     "checks",
+    "cache",
     "model",
     "inverse",
     "plan",
@@ -25,8 +26,9 @@ STAGES = (
     "studies",
     "cli",
 )
-"""Bottom to top; errors and checks share the bottom rank."""
-RANK = {name: max(0, i - 1) for i, name in enumerate(STAGES)}
+"""Bottom to top; errors, checks and cache (where compiled kernels and checked URDFs are kept)
+share the bottom rank."""
+RANK = {name: max(0, i - 2) for i, name in enumerate(STAGES)}
 RANK["crane_sim"] = RANK["runner"]  # the package's __init__ imports everything up to the runner
 
 

@@ -7,6 +7,7 @@ and urdfdom's own C++ messages never reach the terminal.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -16,6 +17,7 @@ from conftest import one_error_line
 
 from crane_sim.errors import ScenarioError
 from crane_sim.io.scenario import load_scenario
+from crane_sim.model.parameters import DEFAULT_URDF
 from crane_sim.model.urdf import pinocchio_model, read_urdf
 
 REPO = Path(__file__).resolve().parent.parent
@@ -238,3 +240,31 @@ def test_a_sweep_over_crane_urdf_checks_every_file_before_running(tmp_path) -> N
         **{"crane.urdf": str(REPO / "models" / "gantry_crane.urdf"), "crane.load_link": "hook"}
     )
     assert gantry.crane.inputs is None and gantry.crane.load_link == "hook"
+
+
+READ_SHIPPED = """
+import sys
+from crane_sim.model.urdf import read_urdf
+checked = read_urdf(sys.argv[1])
+print(len(checked.joints), checked.root, checked.path, "yourdfpy" in sys.modules)
+"""
+
+
+def test_a_checked_urdf_is_remembered_and_yourdfpy_not_imported_again(tmp_path) -> None:
+    urdf = tmp_path / "crane.urdf"
+    urdf.write_bytes(Path(DEFAULT_URDF).read_bytes())
+    env = {**os.environ, "CRANE_SIM_CACHE": str(tmp_path / "cache")}
+
+    def read(path: Path) -> list[str]:
+        command = [sys.executable, "-c", READ_SHIPPED, str(path)]
+        done = subprocess.run(command, capture_output=True, text=True, env=env, check=True)
+        return done.stdout.split()
+
+    assert read(urdf) == ["5", "tower", str(urdf), "True"]  # checked by yourdfpy, remembered
+    copy = tmp_path / "same_text.urdf"
+    copy.write_bytes(urdf.read_bytes())
+    assert read(copy) == ["5", "tower", str(copy), "False"]  # the same text: not parsed again
+    (entry,) = (tmp_path / "cache" / "urdf").glob("*.pickle")
+    entry.write_bytes(entry.read_bytes()[:40])  # a damaged entry is checked again and replaced
+    assert read(copy) == ["5", "tower", str(copy), "True"]
+    assert read(copy)[-1] == "False"

@@ -31,6 +31,8 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
+from crane_sim.cache import cache_dir
+
 CSRC = Path(__file__).with_name("csrc")
 """The drivers' C sources (``kernels.h``, ``bdf_newton.c``, ``kernel_map.c``)."""
 CFLAGS = ("-O1", "-fPIC", "-std=c99")
@@ -43,14 +45,6 @@ NO_COMPILE_ENV = "CRANE_SIM_NO_COMPILE"
 
 class BuildError(RuntimeError):
     """A library could not be built or loaded; the message says why."""
-
-
-def cache_dir() -> Path:
-    """Where compiled libraries live: $CRANE_SIM_CACHE, else $XDG_CACHE_HOME/crane_sim."""
-    base = os.environ.get("CRANE_SIM_CACHE")
-    if base:
-        return Path(base)
-    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "crane_sim"
 
 
 def find_compiler() -> str | None:

@@ -13,19 +13,24 @@ inertia (J_w of the winch drum).
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import logging
 import os
+import pickle
 import re
 import tempfile
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 from lxml import etree
 
+from crane_sim import checks
+from crane_sim.cache import cache_dir
 from crane_sim.checks import BOUNDS, Bounds, one_line, regular_file, show, suggest
 from crane_sim.errors import ScenarioError
 
@@ -419,9 +424,53 @@ def _visual_bounds(robot, joints: dict, parent_joint: dict[str, str]):
     return tuple(points.min(axis=1).tolist()), tuple(points.max(axis=1).tolist())
 
 
+def _checked_key(xml: str) -> str:
+    """What a check of ``xml`` depends on: the text, this module and the value checks, yourdfpy's version."""
+    digest = hashlib.sha256(xml.encode("utf-8"))
+    for module in (__file__, checks.__file__):
+        digest.update(Path(module).read_bytes())
+    with contextlib.suppress(metadata.PackageNotFoundError):
+        digest.update(metadata.version("yourdfpy").encode())
+    return digest.hexdigest()
+
+
+def _remembered(xml: str) -> UrdfFile | None:
+    """The checked file of an earlier run with the same text, from the cache (None: none usable).
+
+    Importing yourdfpy (trimesh, scipy) costs about a second; a file checked once is not parsed
+    by it again. A damaged or unreadable entry is ignored (and replaced after the check).
+    """
+    entry = cache_dir() / "urdf" / f"{_checked_key(xml)}.pickle"
+    try:
+        checked = pickle.loads(entry.read_bytes())
+    except Exception:  # absent, unreadable, truncated, from another version: check again
+        return None
+    return checked if isinstance(checked, UrdfFile) and checked.xml == xml else None
+
+
+def _remember(checked: UrdfFile) -> None:
+    """Keep a checked file in the cache (atomically; a cache that cannot be written is skipped)."""
+    folder = cache_dir() / "urdf"
+    with contextlib.suppress(OSError):
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, suffix=".part", delete=False) as part:
+            part.write(pickle.dumps(checked, protocol=pickle.HIGHEST_PROTOCOL))
+        os.replace(part.name, folder / f"{_checked_key(checked.xml)}.pickle")
+
+
 @lru_cache(maxsize=64)
 def _read(path: Path, key: str, stamp: tuple[int, int]) -> UrdfFile:
     xml, root = _xml_root(path, key)
+    remembered = _remembered(xml)
+    if remembered is not None:
+        return replace(remembered, path=path)
+    checked = _check(path, key, xml, root)
+    _remember(checked)
+    return checked
+
+
+def _check(path: Path, key: str, xml: str, root: etree._Element) -> UrdfFile:
+    """Every check of the file (yourdfpy's parse included) and the :class:`UrdfFile` it gives."""
     where = f"{key}: {path}"
     _check_triples(root, where)
     robot = _parse(root, where)
