@@ -424,23 +424,23 @@ def _visual_bounds(robot, joints: dict, parent_joint: dict[str, str]):
     return tuple(points.min(axis=1).tolist()), tuple(points.max(axis=1).tolist())
 
 
-def _checked_key(xml: str) -> str:
-    """What a check of ``xml`` depends on: the text, this module and the value checks, yourdfpy's version."""
+def _cache_entry(xml: str) -> Path:
+    """Where the check of ``xml`` is kept: keyed by the text, this module and the value checks,
+    and yourdfpy's version (what the check depends on)."""
     digest = hashlib.sha256(xml.encode("utf-8"))
     for module in (__file__, checks.__file__):
         digest.update(Path(module).read_bytes())
     with contextlib.suppress(metadata.PackageNotFoundError):
         digest.update(metadata.version("yourdfpy").encode())
-    return digest.hexdigest()
+    return cache_dir() / "urdf" / f"{digest.hexdigest()}.pickle"
 
 
-def _remembered(xml: str) -> UrdfFile | None:
+def _remembered(entry: Path, xml: str) -> UrdfFile | None:
     """The checked file of an earlier run with the same text, from the cache (None: none usable).
 
     Importing yourdfpy (trimesh, scipy) costs about a second; a file checked once is not parsed
     by it again. A damaged or unreadable entry is ignored (and replaced after the check).
     """
-    entry = cache_dir() / "urdf" / f"{_checked_key(xml)}.pickle"
     try:
         checked = pickle.loads(entry.read_bytes())
     except Exception:  # absent, unreadable, truncated, from another version: check again
@@ -448,24 +448,29 @@ def _remembered(xml: str) -> UrdfFile | None:
     return checked if isinstance(checked, UrdfFile) and checked.xml == xml else None
 
 
-def _remember(checked: UrdfFile) -> None:
-    """Keep a checked file in the cache (atomically; a cache that cannot be written is skipped)."""
-    folder = cache_dir() / "urdf"
-    with contextlib.suppress(OSError):
-        folder.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, suffix=".part", delete=False) as part:
+def _remember(entry: Path, checked: UrdfFile) -> None:
+    """Keep a checked file at ``entry`` (atomically; a cache that cannot be written is skipped)."""
+    part = None
+    try:
+        entry.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=entry.parent, suffix=".part", delete=False) as part:
             part.write(pickle.dumps(checked, protocol=pickle.HIGHEST_PROTOCOL))
-        os.replace(part.name, folder / f"{_checked_key(checked.xml)}.pickle")
+        os.replace(part.name, entry)
+    except OSError:
+        if part is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(part.name)
 
 
 @lru_cache(maxsize=64)
 def _read(path: Path, key: str, stamp: tuple[int, int]) -> UrdfFile:
     xml, root = _xml_root(path, key)
-    remembered = _remembered(xml)
+    entry = _cache_entry(xml)
+    remembered = _remembered(entry, xml)
     if remembered is not None:
         return replace(remembered, path=path)
     checked = _check(path, key, xml, root)
-    _remember(checked)
+    _remember(entry, checked)
     return checked
 
 
