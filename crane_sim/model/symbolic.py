@@ -2,12 +2,16 @@
 
 pip's Pinocchio has no casadi bindings, so the twin is rebuilt here by walking the pin.Model's
 joints, placements, inertias, armature and gravity. Supported: revolute and prismatic joints with any
-axis (one coordinate each). The dynamics follow from the Lagrangian L = T − V:
+axis (one coordinate each). The dynamics are each body's Newton–Euler equations projected on the
+coordinates (equal to Lagrange's equations of L = T − V):
 
-    M(q) = Σ_b m_b J_cᵀ J_c + J_ωᵀ R I_c Rᵀ J_ω + diag(armature)
-    h(q, v) = ∂(M v)/∂q · v − ½ ∂(vᵀ M v)/∂q + ∂V/∂q        (Coriolis, centrifugal, gravity of 2.8)
+    M(q) = Σ_b m_b J_cᵀ J_c + J_ωᵀ I_w J_ω + diag(armature),          I_w = R I_c Rᵀ
+    h(q, v) = Σ_b J_cᵀ m_b (J̇_c v − g) + J_ωᵀ (I_w J̇_ω v + ω × I_w ω)   (Coriolis, centrifugal,
+                                                                          gravity of 2.8)
 
-which is what Pinocchio's CRBA and nonLinearEffects compute, so the two check each other.
+which is what Pinocchio's CRBA and nonLinearEffects compute, so the two check each other. (Written
+so rather than by differentiating T and V: h costs a quarter of the operations, 292 instead of
+1 087 for the rotary crane, in every generated function that holds it.)
 
 The model's data enter as symbols π (:mod:`crane_sim.model.structure`): the expressions, and the C
 code generated from them, depend only on the system's structure, and any values of its masses,
@@ -106,8 +110,8 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
     positions: list[ca.SX] = [ca.SX.zeros(3)]
     # angular-velocity Jacobian of each joint frame, built up along the chain
     angular_jacobians: list[ca.SX] = [ca.SX.zeros(3, nv)]
-    kinetic = ca.SX(0)
-    potential = ca.SX(0)
+    mass_matrix = ca.SX.zeros(nv, nv)
+    bias = ca.SX.zeros(nv)
     gravity = ca.vertcat(*(par(f"gravity_{a}") for a in "xyz"))
     for i in range(1, model.njoints):
         joint = model.joints[i]
@@ -135,16 +139,14 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
                 rotational[r, c] = rotational[c, r] = par(f"body{i}.I{r}{c}")
         if not (mass.is_zero() and rotational.is_zero()):
             com = pos + rot @ lever
-            com_velocity = ca.jtimes(com, q, v)
+            jac_c = ca.jacobian(com, q)
             omega = jac_w @ v
-            kinetic += 0.5 * mass * ca.dot(com_velocity, com_velocity)
-            kinetic += 0.5 * ca.dot(omega, rot @ rotational @ rot.T @ omega)
-            potential -= mass * ca.dot(gravity, com)
-    armature = ca.vertcat(*(par(f"armature{k}") for k in range(nv)))
-    kinetic += 0.5 * ca.dot(v, armature * v)
-    mass_matrix = ca.simplify(ca.hessian(kinetic, v)[0])
-    momentum = mass_matrix @ v
-    bias = ca.jtimes(momentum, q, v) - ca.gradient(kinetic, q) + ca.gradient(potential, q)
+            inertia = rot @ rotational @ rot.T  # about the centre of mass, world frame
+            mass_matrix += mass * (jac_c.T @ jac_c) + jac_w.T @ inertia @ jac_w
+            com_bias = ca.jtimes(jac_c @ v, q, v)  # J̇_c v
+            spin_bias = inertia @ ca.jtimes(omega, q, v) + ca.cross(omega, inertia @ omega)
+            bias += jac_c.T @ (mass * (com_bias - gravity)) + jac_w.T @ spin_bias
+    mass_matrix += ca.diag(ca.vertcat(*(par(f"armature{k}") for k in range(nv))))
     n_u = system.actuation.shape[0]
     actuation = ca.SX.zeros(n_u, nv)
     for r in range(n_u):
