@@ -3,8 +3,8 @@
 The compiled plant is the casadi twin's forward dynamics, the reference Pinocchio's ABA: they
 agree to round-off, so the load paths agree to ~1e-14 m. The inputs of a closed loop amplify
 round-off about 1e7-fold (u reacts to the load error through (5.2) at Δt⁻²): moving the reference
-plant's start by one ulp changes M_b by 1.4e-9 of its peak, and the compiled loop differs from the
-reference by as much — no more.
+plant's start by one ulp changes M_b by 1.3e-9 of its peak, and the compiled loop differs from the
+reference by as much — no more (``benchmarks/closed_loop_roundoff.py``).
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from crane_sim.control import compiled_loop, hybrid
 from crane_sim.control.hybrid import ClosedLoopError
 from crane_sim.control.plant import Plant, PlantOptions
 from crane_sim.control.wind import GustWind, TableWind
-from crane_sim.io.scenario import ControlSpec, load_scenario
+from crane_sim.inverse.kernels import model_kernels
+from crane_sim.io.scenario import ControlSpec, load_scenario, shipped_scenarios
+from crane_sim.model.structure import parameter_values
 from crane_sim.runner import (
     CraneModel,
     make_controller,
@@ -27,7 +29,11 @@ from crane_sim.runner import (
     solve_inverse,
 )
 
-CLOSED_LOOP_SCENARIOS = ("perturbed_offset_damping", "wind_gust")
+CLOSED_LOOP_SCENARIOS = tuple(
+    path.stem
+    for path in shipped_scenarios()
+    if (control := load_scenario(path).control) is not None and control.mode == "hybrid"
+)
 
 
 def both_loops(scenario, plant_of=None):
@@ -57,7 +63,35 @@ def test_compiled_loop_agrees_with_the_pinocchio_reference(name: str) -> None:
     scale = np.abs(reference.u).max(axis=1, keepdims=True)
     assert np.abs(compiled.u - reference.u).max() / scale.min() < 1e-8
     np.testing.assert_array_equal(compiled.u_ff, reference.u_ff)
-    np.testing.assert_allclose(compiled.acceleration, reference.acceleration, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(compiled.acceleration, reference.acceleration, rtol=0, atol=1e-8)
+
+
+def test_every_shipped_closed_loop_is_compared() -> None:
+    assert {"perturbed_offset_damping", "wind_gust", "wind_blow", "gantry_wind"} <= set(
+        CLOSED_LOOP_SCENARIOS
+    )
+
+
+@pytest.mark.parametrize("name", ["wind_gust", "gantry_wind"])
+def test_compiled_forward_dynamics_is_as_accurate_as_aba(name: str) -> None:
+    """The plant's v̇ = M⁻¹(Bᵀu − h − d ⊙ v + Cᵀf) against Pinocchio's ABA at random states, inputs
+    and forces, to 5e-14 of the largest: the Cholesky solve does (7e-15); casadi's symbolic QR,
+    ca.solve, erred by 4.5e-12."""
+    _, plant = make_plant(load_scenario(name))
+    system = plant.system
+    kernels, parameters = model_kernels(system), parameter_values(system)
+    lower = np.maximum(system.model.lowerPositionLimit, -1.2)
+    upper = np.minimum(system.model.upperPositionLimit, 9.0)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(200):
+        q, v = rng.uniform(lower, upper), rng.normal(scale=1.5, size=system.nv)
+        u = rng.normal(scale=200.0, size=len(system.input_names))
+        force = rng.normal(scale=100.0, size=3)
+        aba = Plant(system, lambda t, f=force: f[:, None]).acceleration(0.0, q, v, u)
+        compiled = kernels.evaluate("forward_dynamics", [q, v, u, force, parameters])[0].ravel()
+        worst = max(worst, np.abs(compiled - aba).max() / max(1.0, np.abs(aba).max()))
+    assert worst < 5e-14
 
 
 @pytest.mark.parametrize(

@@ -89,11 +89,13 @@ class _NewtonSettings(ctypes.Structure):
 
 
 def cholesky_solve(matrix: ca.SX, rhs: ca.SX) -> ca.SX:
-    """x = M⁻¹ b for a symmetric positive definite M by Cholesky, M = L Lᵀ, unrolled in SX.
+    """X = M⁻¹ B for a symmetric positive definite M (the mass matrix) by Cholesky, M = L Lᵀ,
+    unrolled in SX; B a vector or a matrix (each column solved alike).
 
-    As accurate as Pinocchio's ABA (casadi's symbolic QR, ``ca.solve``, loses ~60x more: measured
-    against 50-digit arithmetic, 1.5e-12 vs 3.9e-14 of the peak on the rotary crane's θ₂) and
-    cheaper (the rotary crane's forward dynamics: 1 349 operations instead of 1 591).
+    As accurate as Pinocchio's ABA, where casadi's symbolic QR (``ca.solve``) loses ~60x more
+    (the rotary crane's v̇ against 50-digit arithmetic: 2.9e-14 of the peak vs 1.5e-12 on θ₂), and
+    cheaper (its forward dynamics 582 operations instead of 863; the servo step (5.1) 6 234
+    instead of 8 810).
     """
     import casadi as ca
 
@@ -105,13 +107,16 @@ def cholesky_solve(matrix: ca.SX, rhs: ca.SX) -> ca.SX:
         for i in range(j + 1, n):
             dot = sum((low[i][k] * low[j][k] for k in range(j)), ca.SX(0))
             low[i][j] = (matrix[i, j] - dot) / low[j][j]
-    y: list[ca.SX] = []
-    for i in range(n):
-        y.append((rhs[i] - sum((low[i][k] * y[k] for k in range(i)), ca.SX(0))) / low[i][i])
-    x: list[ca.SX] = [ca.SX(0)] * n
-    for i in reversed(range(n)):
-        x[i] = (y[i] - sum((low[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))) / low[i][i]
-    return ca.vertcat(*x)
+    columns = []
+    for c in range(rhs.shape[1]):
+        y: list[ca.SX] = []
+        for i in range(n):
+            y.append((rhs[i, c] - sum((low[i][k] * y[k] for k in range(i)), ca.SX(0))) / low[i][i])
+        x: list[ca.SX] = [ca.SX(0)] * n
+        for i in reversed(range(n)):
+            x[i] = (y[i] - sum((low[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))) / low[i][i]
+        columns.append(ca.vertcat(*x))
+    return ca.horzcat(*columns)
 
 
 class SymbolicKernels:
@@ -138,7 +143,7 @@ class SymbolicKernels:
         complement = ca.SX.zeros(n, len(ind))
         complement[ind, :] = ca.SX.eye(len(ind))
         complement[dep, :] = -ca.solve(w_block, u_block)
-        accel_free = ca.solve(mass, force)
+        accel_free = cholesky_solve(mass, force)
         dv = a0 * v + v_hist
         residual = ca.vertcat(
             a0 * q + q_hist - v,
@@ -166,7 +171,7 @@ class SymbolicKernels:
             ),
             "servo_along": ca.Function(
                 "servo_along", [q, v, u, pi],
-                [dense(w_block), dense(jac @ ca.solve(mass, twin.actuation.T)), accel_free,
+                [dense(w_block), dense(jac @ cholesky_solve(mass, twin.actuation.T)), accel_free,
                  twin.output_position, jac @ accel_free + twin.output_bias_acceleration],
             ),
             "inverse_dynamics": ca.Function(
