@@ -15,7 +15,8 @@
  *   J(q) q'' = accel_k - Jdot q'   (Jdot q' from casadi's `flat_bias`).
  *
  * Newton stops as RopeKinematics.solve does (an update below tol relative to 1 + |q_i|, one above
- * lost_step, or max_iter updates) and has converged where |K(q) - target| <= residual_tol (1 + |gamma|).
+ * lost_step, or max_iter updates) and has converged where |K(q) - target| <= residual_tol (1 + |gamma|);
+ * J's factors of the last Newton update serve q' and q'' too (see newton()).
  * `flat_solve` runs the same Newton on independent targets, each from its own guess (the starts of
  * RopeKinematics.find). `flat_pose(q, pi) -> (K (6), J (6 x 5))` and `flat_bias(q, v, pi) -> Jdot v
  * (6)` are generated from the casadi twin.
@@ -37,13 +38,22 @@ static void kept_rows(const double* target, int* rows) {
     if (k != drop) rows[j++] = k;
 }
 
-/* x = J_kept^-1 (rhs_kept): J is 6 x 5 column-major. 0 on success. */
-static int solve_kept(const double* jac, const double* rhs, const int* rows, double* x) {
-  double a[N_POSE * N_POSE];
+/* The LU factors of J's kept rows (J 6 x 5 column-major). 0 if regular. */
+typedef struct {
+  double lu[N_POSE * N_POSE];
+  int perm[N_POSE], rows[N_POSE];
+} kept_factors;
+
+static int factor_kept(const double* jac, kept_factors* f) {
   for (int c = 0; c < N_POSE; ++c)
-    for (int r = 0; r < N_POSE; ++r) a[r + c * N_POSE] = jac[rows[r] + c * N_ROWS];
-  for (int r = 0; r < N_POSE; ++r) x[r] = rhs[rows[r]];
-  return crane_lu_solve(N_POSE, a, x, 0.0);
+    for (int r = 0; r < N_POSE; ++r) f->lu[r + c * N_POSE] = jac[f->rows[r] + c * N_ROWS];
+  return crane_lu_factor(N_POSE, f->lu, f->perm, 0.0);
+}
+
+/* x = J_kept^-1 rhs_kept from the factors. */
+static void apply_kept(const kept_factors* f, const double* rhs, double* x) {
+  for (int r = 0; r < N_POSE; ++r) x[r] = rhs[f->rows[r]];
+  crane_lu_apply(N_POSE, f->lu, f->perm, x);
 }
 
 /* Newton's settings are RopeKinematics's (crane_sim.model.kinematics), passed in. */
@@ -69,24 +79,34 @@ static int flat_newton_new(flat_newton* nt, casadi_fn pose, casadi_work_fn pose_
   return 0;
 }
 
-/* Newton on K(q) = target from q (in place); K and J are left at the final q. 1 if converged,
- * 0 if not, -1 where J was singular (RopeKinematics.solve takes a least-squares step there). */
-static int newton(flat_newton* nt, const double* target, double* q, const int* rows) {
+/* Newton on K(q) = target from q (in place), the kept rows in f->rows. 1 if converged, 0 if not,
+ * -1 where J was singular (RopeKinematics.solve takes a least-squares step there). On return K,
+ * J and f (J's factors) are of the last pose evaluated: where Newton stopped on an update below
+ * tol, the pose that update was taken at (the update moves q by less than 1e-14 relative, so J
+ * and the residual are those of the result to rounding; evaluating K and J once more would not
+ * change the solution, only cost a third of a sample's time), else the final q. */
+static int newton(flat_newton* nt, const double* target, double* q, kept_factors* f) {
   double rhs[N_ROWS], step[N_POSE];
+  int small = 0;
   nt->pose.arg[0] = q;
-  for (int it = 0; it < nt->set.max_iter; ++it) {
+  for (int it = 0; it < nt->set.max_iter && !small; ++it) {
     kernel_call(&nt->pose);
     for (int k = 0; k < N_ROWS; ++k) rhs[k] = target[k] - nt->value[k];
-    if (solve_kept(nt->jac, rhs, rows, step)) return -1;
-    int small = 1, lost = 0;
+    if (factor_kept(nt->jac, f)) return -1;
+    apply_kept(f, rhs, step);
+    int lost = 0;
+    small = 1;
     for (int k = 0; k < N_POSE; ++k) {
       q[k] += step[k];
       if (!(fabs(step[k]) <= nt->set.tol * (1.0 + fabs(q[k])))) small = 0;
       if (!(fabs(step[k]) <= nt->set.lost_step)) lost = 1;
     }
-    if (small || lost) break;
+    if (lost) break;
   }
-  kernel_call(&nt->pose);
+  if (!small) {
+    kernel_call(&nt->pose);
+    if (factor_kept(nt->jac, f)) return -1;
+  }
   double error = 0.0;
   for (int k = 0; k < N_ROWS; ++k) error += (nt->value[k] - target[k]) * (nt->value[k] - target[k]);
   double scale = 1.0 + sqrt(target[0] * target[0] + target[1] * target[1] + target[2] * target[2]);
@@ -101,10 +121,10 @@ long flat_solve(casadi_fn pose, casadi_work_fn pose_work, long count, const doub
   long failed = -1;
   if (flat_newton_new(&nt, pose, pose_work, NULL, NULL, params, set))
     failed = 0;
-  int rows[N_POSE];
+  kept_factors f;
   for (long i = 0; i < count && failed < 0; ++i) {
-    kept_rows(target + i * N_ROWS, rows);
-    int ok = newton(&nt, target + i * N_ROWS, q + i * N_POSE, rows);
+    kept_rows(target + i * N_ROWS, f.rows);
+    int ok = newton(&nt, target + i * N_ROWS, q + i * N_POSE, &f);
     if (ok < 0) failed = i;
     converged[i] = ok > 0;
   }
@@ -124,7 +144,7 @@ long flat_track(casadi_fn pose, casadi_work_fn pose_work, casadi_fn bias, casadi
   if (flat_newton_new(&nt, pose, pose_work, bias, bias_work, params, set))
     failed = 0;
   double bias_value[N_ROWS], rhs[N_ROWS];
-  int rows[N_POSE];
+  kept_factors f;
   if (failed < 0) { nt.bias.arg[2] = params; nt.bias.res[0] = bias_value; }
   for (long i = 0; i < count && failed < 0; ++i) {
     double* qi = q + i * N_POSE;
@@ -134,13 +154,13 @@ long flat_track(casadi_fn pose, casadi_work_fn pose_work, casadi_fn bias, casadi
       const double *q0 = qi - N_POSE, *v0 = dq + (i - 1) * N_POSE, *a0 = ddq + (i - 1) * N_POSE;
       for (int k = 0; k < N_POSE; ++k) qi[k] = q0[k] + h * (v0[k] + 0.5 * h * a0[k]);
     }
-    kept_rows(ti, rows);
-    if (newton(&nt, ti, qi, rows) <= 0) { failed = i; break; }
-    if (solve_kept(nt.jac, rate + i * N_ROWS, rows, dq + i * N_POSE)) { failed = i; break; }
+    kept_rows(ti, f.rows);
+    if (newton(&nt, ti, qi, &f) <= 0) { failed = i; break; }
+    apply_kept(&f, rate + i * N_ROWS, dq + i * N_POSE);
     nt.bias.arg[0] = qi; nt.bias.arg[1] = dq + i * N_POSE;
     kernel_call(&nt.bias);
     for (int k = 0; k < N_ROWS; ++k) rhs[k] = accel[i * N_ROWS + k] - bias_value[k];
-    if (solve_kept(nt.jac, rhs, rows, ddq + i * N_POSE)) { failed = i; break; }
+    apply_kept(&f, rhs, ddq + i * N_POSE);
   }
   kernel_workspace_free(&nt.pose);
   kernel_workspace_free(&nt.bias);

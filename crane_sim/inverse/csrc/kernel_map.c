@@ -48,7 +48,10 @@ int kernel_map(casadi_fn fn, casadi_work_fn work, long n_samples, int n_in, cons
  * Singular values (descending) of n_samples matrices of m x n, column-major, one after the other;
  * sv receives min(m, n) values per matrix. One-sided Jacobi (Hestenes): orthogonalise the columns
  * of A (of A^T when n > m) by plane rotations; the column norms are then the singular values, to
- * high relative accuracy, so even a condition number of 1e12 is measured correctly.
+ * high relative accuracy, so even a condition number of 1e12 is measured correctly. A pair is left
+ * as it is once orthogonal to 1e-15, or when one of its columns is below 1e-15 of A's Frobenius norm
+ * (rounding noise of A's entries: rotating it against the others only stirs the noise, for up to
+ * all 60 sweeps, as for the rank-1 C M^-1 B^T of the rotary crane's maneuver 1).
  */
 #define SV_MAX 16
 int singular_values(long n_samples, int m, int n, const double* a, double* sv) {
@@ -60,6 +63,9 @@ int singular_values(long n_samples, int m, int n, const double* a, double* sv) {
     for (int j = 0; j < cols; ++j)
       for (int i = 0; i < rows; ++i)
         u[i + j * rows] = m >= n ? as[i + j * m] : as[j + i * m];
+    double noise = 0.0; /* (1e-15 |A|_F)^2 */
+    for (int i = 0; i < rows * cols; ++i) noise += u[i] * u[i];
+    noise *= 1e-30;
     for (int sweep = 0; sweep < 60; ++sweep) {
       int rotated = 0;
       for (int p = 0; p < cols - 1; ++p) {
@@ -69,7 +75,9 @@ int singular_values(long n_samples, int m, int n, const double* a, double* sv) {
             double x = u[i + p * rows], y = u[i + q * rows];
             alpha += x * x; beta += y * y; gamma += x * y;
           }
-          if (gamma == 0.0 || fabs(gamma) <= 1e-15 * sqrt(alpha * beta)) continue;
+          if (gamma == 0.0 || fabs(gamma) <= 1e-15 * sqrt(alpha * beta) || alpha <= noise ||
+              beta <= noise)
+            continue;
           rotated = 1;
           double zeta = (beta - alpha) / (2.0 * gamma);
           double t = (zeta >= 0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));

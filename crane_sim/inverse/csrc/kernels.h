@@ -30,8 +30,11 @@ static inline int kernel_call(kernel_workspace* ws) {
   return ws->fn(ws->arg, ws->res, ws->iw, ws->w, 0);
 }
 
-/* Solve A x = b in place (A column-major n x n, overwritten by its LU factors); 0 if regular. */
+/* Dense LU with partial pivoting (lu.c), A column-major n x n and overwritten by its factors:
+ * factor once and apply to many right-hand sides, or solve A x = b in place; 0 if regular. */
 #define MAX_NZ 256
+int crane_lu_factor(int n, double* a, int* perm, double pivot_tol);
+void crane_lu_apply(int n, const double* lu, const int* perm, double* b);
 int crane_lu_solve(int n, double* a, double* b, double pivot_tol);
 
 #endif
