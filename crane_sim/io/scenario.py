@@ -25,6 +25,7 @@ import os
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -191,7 +192,11 @@ class TrajectorySpec:
         )
 
     def path(self):
-        """The load path (plan/paths.py, plan/splines.py) this table describes."""
+        """The load path (plan/paths.py, plan/splines.py) this table describes (made once)."""
+        return self._path
+
+    @cached_property
+    def _path(self):
         from crane_sim.plan.paths import make_path
 
         return make_path(

@@ -10,15 +10,17 @@ the two is built from the joint *names*.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from crane_sim.errors import ScenarioError
-from crane_sim.model.kinematics import RopeKinematics
+from crane_sim.model.kinematics import Newton, RopeKinematics
 from crane_sim.model.parameters import CraneParameters, check_override
 from crane_sim.model.roles import CraneInput, CraneRoles, check_overrides, crane_roles
 from crane_sim.model.system import ServoSystem, SystemEvaluator
@@ -180,12 +182,24 @@ class HangingPose:
 
     kinematics: RopeKinematics
 
-    def __call__(self, gamma: np.ndarray) -> np.ndarray:
-        """q (n,) for γ0 (3,), or (n, N) for (3, N)."""
+    def __call__(self, gamma: np.ndarray, newton: Newton | None = None) -> np.ndarray:
+        """q (n,) for γ0 (3,), or (n, N) for (3, N); ``newton``: a compiled pose solver."""
         gamma = np.asarray(gamma, dtype=float)
         down = np.zeros_like(gamma)
         down[2] = -1.0
-        return self.kinematics.find(np.concatenate([gamma, down]), "rest")
+        return self.kinematics.find(np.concatenate([gamma, down]), "rest", newton=newton)
+
+
+@functools.lru_cache(maxsize=32)
+def _crane_model(
+    cls: type[CraneModel],
+    params: CraneParameters,
+    overrides: tuple[tuple[str, float], ...],
+    table: str,
+    stamp: tuple[int, int],
+) -> CraneModel:
+    """:meth:`CraneModel.from_parameters` memoised; ``stamp`` is the URDF's (mtime, size)."""
+    return cls._build_crane(params, dict(overrides), table)
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,9 +234,23 @@ class CraneModel:
         """The crane of ``params`` (the shipped crane by default), with ``overrides`` on top.
 
         ``overrides`` are further keys of :data:`OVERRIDES` (the real crane's ``[plant]``), named
-        ``table.key`` in messages and sources.
+        ``table.key`` in messages and sources. Made once per process for the same parameters,
+        overrides and URDF file (its modification time and size): a crane is not changed once
+        made, so runs of one scenario share it, and what is cached on it (its kernels' π, the
+        pose search's starts).
         """
         params = params or CraneParameters()
+        key = (params, tuple(sorted((overrides or {}).items())), table)
+        try:
+            info = Path(params.urdf).stat()
+            return _crane_model(cls, *key, (info.st_mtime_ns, info.st_size))
+        except (OSError, TypeError):  # no file, or unhashable overrides: the checks will say
+            return cls._build_crane(params, overrides, table)
+
+    @classmethod
+    def _build_crane(
+        cls, params: CraneParameters, overrides: Mapping[str, float] | None, table: str
+    ) -> CraneModel:
         roles = crane_roles(params.urdf, params.load_link, params.inputs)
         extra = {k: check_override(k, v, table) for k, v in (overrides or {}).items()}
         check_overrides(roles, extra, table, params.overrides())

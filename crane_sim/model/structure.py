@@ -93,8 +93,18 @@ class ModelStructure:
 
 
 def parameter_values(system: ServoSystem) -> np.ndarray:
-    """π of ``system``: its non-zero (or always-runtime) data in the order of its structure."""
-    return np.array([value for _, value, always in _named_values(system) if always or value != 0.0])
+    """π of ``system``: its non-zero (or always-runtime) data in the order of its structure.
+
+    Memoised per system like :func:`model_structure` (read-only: every user shares it).
+    """
+    values = _PARAMETERS.get(system)
+    if values is None:
+        values = np.array(
+            [value for _, value, always in _named_values(system) if always or value != 0.0]
+        )
+        values.flags.writeable = False
+        _PARAMETERS[system] = values
+    return values
 
 
 def _geometry(system: ServoSystem) -> bytes:
@@ -127,6 +137,7 @@ def _code_digest() -> bytes:
 
 
 _STRUCTURES: weakref.WeakKeyDictionary[ServoSystem, ModelStructure] = weakref.WeakKeyDictionary()
+_PARAMETERS: weakref.WeakKeyDictionary[ServoSystem, np.ndarray] = weakref.WeakKeyDictionary()
 
 
 def model_structure(system: ServoSystem) -> ModelStructure:
