@@ -20,11 +20,17 @@ from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.feasibility import check_motion
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.inverse.reactions import constraint_reactions
-from crane_sim.inverse.servo import ServoEquations, ServoOptions, ServoSolver, check_partition
+from crane_sim.inverse.servo import (
+    RopeSupport,
+    ServoEquations,
+    ServoOptions,
+    ServoSolver,
+    check_partition,
+)
 from crane_sim.io.results import ERROR_COLUMNS, LOAD_COLUMNS, Results
 from crane_sim.io.scenario import PlantSpec, Scenario, time_grid
 from crane_sim.model.crane import CraneModel
-from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, rope_swing
+from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, swing_angle
 from crane_sim.plan.splines import TablePath
 
 if TYPE_CHECKING:
@@ -56,6 +62,7 @@ class InverseSolution:
         q, dq, ddq: coordinates, velocities, accelerations (5, N); u: inputs (3, N).
         crane: the control model the motion is computed for.
         load: load position Φ(q) (3, N); reactions: λ̄ of (2.10) (3, N), the last row is the tension.
+        support: the rope's suspension point, trolley acceleration, travel and direction.
         singular_values: of C M⁻¹ Bᵀ per sample (N, 3).
         stats: solver statistics for summary.json.
     """
@@ -68,6 +75,7 @@ class InverseSolution:
     u: np.ndarray
     load: np.ndarray
     reactions: np.ndarray
+    support: RopeSupport
     singular_values: np.ndarray
     stats: dict[str, Any]
     crane: CraneModel
@@ -97,11 +105,6 @@ def limit_report(
     """Use of every limit (scenario's [limits], URDF defaults) along a motion (q̇ in paper order)."""
     limits = resolve_limits(scenario.limits, crane.system)
     return check_limits(limits, t, u, crane.to_pin(dq), swing, tension)
-
-
-def _swing(crane: CraneModel, q: np.ndarray) -> np.ndarray:
-    """The rope's angle from the vertical along q (paper order) [rad]."""
-    return rope_swing(crane.system, crane.to_pin(q))
 
 
 def preflight(
@@ -170,10 +173,14 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
             "newton_iterations_max": int(result.iterations.max()),
             "stepper_wall_time_s": result.wall_time,
         }
-    along = equations.evaluate_along(crane.to_pin(q), crane.to_pin(dq), u)
+    q_pin, dq_pin = crane.to_pin(q), crane.to_pin(dq)
     if ddq is None:  # the dynamic acceleration M⁻¹(Bᵀu − h − d v) of the solver's state
+        along = equations.evaluate_along(q_pin, dq_pin, u)
         ddq = crane.to_paper(along["acceleration"])
-    reactions = constraint_reactions(crane, q, dq, ddq, along["output_acceleration"])
+    else:
+        along = equations.evaluate_motion(q_pin, dq_pin, crane.to_pin(ddq))
+    support = equations.rope_support(q_pin, dq_pin, crane.to_pin(ddq))
+    reactions = constraint_reactions(crane, support, along["output_acceleration"])
     check_motion(crane, t, q, reactions[2])
     stats["partition_condition_max"] = check_partition(t, along["W_condition"])
     solve_time = time.perf_counter() - start
@@ -185,7 +192,8 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
     )
     return InverseSolution(
         t=t, reference=reference, q=q, dq=dq, ddq=ddq, u=u, load=along["output"],
-        reactions=reactions, singular_values=along["singular_values"], stats=stats, crane=crane,
+        reactions=reactions, support=support, singular_values=along["singular_values"],
+        stats=stats, crane=crane,
     )  # fmt: skip
 
 
@@ -251,21 +259,16 @@ def _columns(
     return columns
 
 
-def _suspension(crane: CraneModel, q: np.ndarray) -> np.ndarray:
-    """The rope's suspension point (3, N) along a motion (crane order q), for figures and recordings."""
-    return crane.kinematics.suspension(crane.to_pin(q))
-
-
 def _open_loop_results(
     scenario: Scenario, sol: InverseSolution, crane: CraneModel, wall: float
 ) -> Results:
-    swing = _swing(crane, sol.q)
+    swing = swing_angle(sol.support.rope)
     limits = limit_report(scenario, crane, sol.t, sol.dq, sol.u, swing, sol.reactions[2])
     load_rows = np.vstack([sol.load, sol.reference[0], sol.reactions[2:3]])
     columns = _columns(crane, sol.t, sol.q, sol.dq, sol.u, load_rows)
     extra = {
         "reference": sol.reference, "ddq": sol.ddq, "reactions": sol.reactions,
-        "swing": swing, "suspension": _suspension(crane, sol.q),
+        "swing": swing, "suspension": sol.support.suspension,
     }  # fmt: skip
     return Results(columns=columns, summary=_summary(scenario, sol, wall, limits), extra=extra)
 
@@ -276,11 +279,14 @@ def plant_crane(scenario: Scenario) -> CraneModel:
     return CraneModel.from_parameters(scenario.crane, plant.overrides(), "plant")
 
 
-def _plant_reactions(crane: CraneModel, loop: ClosedLoopResult, wind: np.ndarray) -> np.ndarray:
+def _plant_reactions(
+    crane: CraneModel, loop: ClosedLoopResult, wind: np.ndarray
+) -> tuple[np.ndarray, RopeSupport]:
+    """λ̄ of (2.10) along the plant's motion under the wind, and the rope's support."""
     equations = ServoEquations(crane.system)
     load_acc = equations.output_motion(loop.q, loop.v, loop.acceleration)[2]
-    q, dq, ddq = (crane.to_paper(x) for x in (loop.q, loop.v, loop.acceleration))
-    return constraint_reactions(crane, q, dq, ddq, load_acc, wind)
+    support = equations.rope_support(loop.q, loop.v, loop.acceleration)
+    return constraint_reactions(crane, support, load_acc, wind), support
 
 
 def _closed_loop_results(
@@ -289,13 +295,13 @@ def _closed_loop_results(
     plant = scenario.plant or PlantSpec()
     count = loop.t.size
     wind = plant.wind_force(loop.t)
-    reactions = _plant_reactions(crane, loop, wind)
+    reactions, support = _plant_reactions(crane, loop, wind)
     load_rows = np.vstack([loop.load, sol.reference[0][:, :count], reactions[2:3]])
     states_q, states_dq = crane.to_paper(loop.q), crane.to_paper(loop.v)
     columns = _columns(crane, loop.t, states_q, states_dq, loop.u, load_rows)
     columns.update(zip((f"{n}_ff" for n in crane.input_names), loop.u_ff, strict=True))
     columns.update(zip(ERROR_COLUMNS, loop.error, strict=True))
-    swing = _swing(crane, states_q)
+    swing = swing_angle(support.rope)
     limits = limit_report(scenario, crane, loop.t, states_dq, loop.u, swing, reactions[2])
     summary = _summary(scenario, sol, wall, limits)
     summary["plant_crane"] = crane.describe()
@@ -326,7 +332,7 @@ def _closed_loop_results(
         }
     extra = {
         "reference": sol.reference, "reactions": reactions, "feedforward": sol,
-        "swing": swing, "suspension": _suspension(crane, states_q),
+        "swing": swing, "suspension": support.suspension,
     }  # fmt: skip
     return Results(columns=columns, summary=summary, extra=extra)
 

@@ -31,7 +31,7 @@ def gantry_system() -> ServoSystem:
         damping=np.zeros(model.nv),
         independent=(index["x"], index["y"]),
         input_names=("F_x", "F_y", "F_l"),
-        rest_guess_map=lambda g: np.array([g[0], g[1], 0.0 * g[0], 0.0 * g[0], -g[2]]),
+        rest_guess_map=lambda g, newton=None: np.array([g[0], g[1], 0.0 * g[0], 0.0 * g[0], -g[2]]),
     )
 
 

@@ -85,16 +85,6 @@ class FlatnessSolver:
         """The crane's compiled kernels with its π: the flat track and the inverse dynamics."""
         return ServoEquations(self.crane.system)
 
-    def _newton(
-        self, target: np.ndarray, guess: np.ndarray, max_iter: int
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """RopeKinematics.solve, compiled where it can be (the starts of RopeKinematics.find)."""
-        equations = self._equations
-        compiled = equations.kernels.flat_solve(target, guess, max_iter, equations.parameters)
-        return (
-            self.crane.kinematics.solve(target, guess, max_iter) if compiled is None else compiled
-        )
-
     def motion(
         self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -114,8 +104,9 @@ class FlatnessSolver:
         rates = np.vstack([reference[1], rope_rate])
         accelerations = np.vstack([reference[2], rope_acc])
         kinematics = crane.kinematics
-        start = kinematics.find(target[:, 0], f"t = {t[0]:.4g} s", float(t[0]), self._newton)
         equations = self._equations
+        when = f"t = {t[0]:.4g} s"
+        start = kinematics.find(target[:, 0], when, float(t[0]), equations.flat_solve)
         poses = equations.kernels.track(
             t, target, rates, accelerations, start, equations.parameters
         )
@@ -137,7 +128,7 @@ class FlatnessSolver:
         load_force = None if force is None else force[0]
         tau = self._equations.inverse_dynamics(q_pin, dq_pin, ddq_pin, load_force)
         actuation = numeric.actuation
-        u, *_ = np.linalg.lstsq(actuation.T, tau, rcond=None)
+        u = np.linalg.pinv(actuation.T) @ tau  # least squares: the swing rows are the residual
         swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]
         residual = crane.to_paper(tau - actuation.T @ u)[swings]
         return FlatSolution(

@@ -6,10 +6,16 @@ parameters π as an input (:mod:`crane_sim.model.structure`), casadi generates C
 - ``servo_residual(z, p) -> (r, ∂r/∂z)``: the step equations (5.1), p = [a0, qh, vh, γ_d, γ̈_d, s, π];
 - ``servo_rest(x, γ, π) -> (r, ∂r/∂x)``: static equilibrium with the output at γ, x = [q, u];
 - ``servo_along(q, v, u, π) -> (W, C M⁻¹ Bᵀ, v̇, Φ, Φ̈)``: diagnostics of a state (4.2, section 3);
+- ``control_map(q, π) -> (W, C M⁻¹ Bᵀ)``: the diagnostics of a pose alone (of a motion whose
+  acceleration is known, the closed form's);
 - ``inverse_dynamics(q, v, a, f, π) -> τ = M a + h + d ⊙ v − Cᵀ f``: the generalized force Bᵀu needed;
 - ``forward_dynamics(q, v, u, f, π) -> v̇ = M⁻¹ (Bᵀu − h − d ⊙ v + Cᵀ f)`` (2.8 with a force f on
   the output point);
 - ``output_motion(q, v, a, π) -> (Φ, C v, C a + Ċ v)``: the output's position, velocity, acceleration;
+- ``rope_support(q, v, a, π) -> (p_s, p̈_t, a_t, e)``: the rope's suspension point, the acceleration
+  of the trolley body's centre of mass, the unit direction the last carrier moves p_s in and the rope
+  direction e, what the constraint reactions (2.10) and the figures need
+  (:mod:`crane_sim.inverse.reactions`);
 - ``flat_pose(q, π) -> (K, J = ∂K/∂q)`` and ``flat_bias(q, v, π) -> J̇ v``: K(q) = [Φ(q); e(q)], the
   output and the rope direction e = ∂Φ/∂q_hoist (the axis of the joint carrying the output): the
   map of :class:`~crane_sim.model.kinematics.RopeKinematics`, whose inverse is the closed form;
@@ -58,9 +64,11 @@ FUNCTION_NAMES = (
     "servo_residual",
     "servo_rest",
     "servo_along",
+    "control_map",
     "inverse_dynamics",
     "forward_dynamics",
     "output_motion",
+    "rope_support",
     "flat_pose",
     "flat_bias",
 )
@@ -119,6 +127,18 @@ def cholesky_solve(matrix: ca.SX, rhs: ca.SX) -> ca.SX:
     return ca.horzcat(*columns)
 
 
+def _shared_subexpressions(function: ca.Function) -> ca.Function:
+    """``function`` with dense outputs (the C drivers read every entry: a structural zero, e.g. of a
+    gantry's straight rail, is written as 0) and each common subexpression computed once (casadi's
+    ``cse``: the twin's expressions repeat sin, cos and products along the chain, and the
+    generated C is 10-25 % shorter for it)."""
+    import casadi as ca
+
+    inputs = function.sx_in()
+    outputs = [ca.densify(x) for x in function.call(inputs)]
+    return ca.Function(function.name(), inputs, ca.cse(outputs))
+
+
 class SymbolicKernels:
     """The casadi Functions of :data:`FUNCTION_NAMES` for one structure (π an input of each)."""
 
@@ -158,10 +178,19 @@ class SymbolicKernels:
         rest = ca.substitute(rest, v, ca.SX.zeros(n))
         rest_unknowns = ca.vertcat(q, u)
         dense = ca.densify
-        hoist = system.model.joints[system.model.frames[system.output_frame_id].parentJoint].idx_v
-        pose = ca.vertcat(twin.output_position, jac[:, hoist])
+        model = system.model
+        hoist_joint = model.frames[system.output_frame_id].parentJoint
+        hoist = model.joints[hoist_joint].idx_v
+        rope = jac[:, hoist]
+        pose = ca.vertcat(twin.output_position, rope)
+        # the last carrier (the trolley) is the independent coordinate nearest the rope
+        trolley = max(system.independent)
+        trolley_joint = next(j for j in range(1, model.njoints) if model.joints[j].idx_v == trolley)
+        centre_jac = ca.jacobian(twin.body_centres[trolley_joint], q)
+        suspension = twin.joint_origins[hoist_joint]
+        travel = ca.jacobian(suspension, q)[:, trolley]
         pose_jac = ca.jacobian(pose, q)
-        self.functions: dict[str, ca.Function] = {
+        functions = {
             "servo_residual": ca.Function(
                 "servo_residual", [z, params], [residual, dense(ca.jacobian(residual, z))]
             ),
@@ -173,6 +202,9 @@ class SymbolicKernels:
                 "servo_along", [q, v, u, pi],
                 [dense(w_block), dense(jac @ cholesky_solve(mass, twin.actuation.T)), accel_free,
                  twin.output_position, jac @ accel_free + twin.output_bias_acceleration],
+            ),
+            "control_map": ca.Function(
+                "control_map", [q, pi], [w_block, jac @ ca.solve(mass, twin.actuation.T)]
             ),
             "inverse_dynamics": ca.Function(
                 "inverse_dynamics", [q, v, accel, force_out, pi],
@@ -186,9 +218,17 @@ class SymbolicKernels:
                 "output_motion", [q, v, accel, pi],
                 [twin.output_position, jac @ v, jac @ accel + twin.output_bias_acceleration],
             ),
+            "rope_support": ca.Function(
+                "rope_support", [q, v, accel, pi],
+                [suspension, centre_jac @ accel + ca.jtimes(centre_jac @ v, q, v),
+                 travel / ca.norm_2(travel), rope],
+            ),
             "flat_pose": ca.Function("flat_pose", [q, pi], [pose, dense(pose_jac)]),
             "flat_bias": ca.Function("flat_bias", [q, v, pi], [ca.jtimes(pose_jac @ v, q, v)]),
         }  # fmt: skip
+        self.functions: dict[str, ca.Function] = {
+            name: _shared_subexpressions(function) for name, function in functions.items()
+        }
         self.structure: ModelStructure = twin.structure
 
     def source(self) -> dict[str, str]:
@@ -270,9 +310,11 @@ class ModelKernels:
         n, n_u, dep = self.n, self.n_u, self.n - len(self._system.independent)
         return {
             "servo_along": [(dep, dep), (3, n_u), (n, 1), (3, 1), (3, 1)],
+            "control_map": [(dep, dep), (3, n_u)],
             "inverse_dynamics": [(n, 1)],
             "forward_dynamics": [(n, 1)],
             "output_motion": [(3, 1), (3, 1), (3, 1)],
+            "rope_support": [(3, 1), (3, 1), (3, 1), (3, 1)],
         }[name]
 
     def evaluate(self, name: str, inputs: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -18,32 +18,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from crane_sim.inverse.servo import RopeSupport
 from crane_sim.model.crane import CraneModel
 
 
 def constraint_reactions(
     crane: CraneModel,
-    q: np.ndarray,
-    dq: np.ndarray,
-    ddq: np.ndarray,
+    support: RopeSupport,
     load_acceleration: np.ndarray,
     load_force: np.ndarray | None = None,
 ) -> np.ndarray:
     """λ̄ = [λ̄1, λ̄2, λ̄3] (side force, vertical force, rope tension T) [N], shape (3, N).
 
-    ``q``, ``dq``, ``ddq`` in crane order (5, N); ``load_acceleration`` is γ̈ (3, N);
-    ``load_force`` the external force on the load (3, N).
+    ``support`` is the rope's support along the motion (:meth:`ServoEquations.rope_support`);
+    ``load_acceleration`` is γ̈ (3, N); ``load_force`` the external force on the load (3, N).
     """
     gravity = crane.gravity_vector[:, None]
     force = np.zeros_like(load_acceleration) if load_force is None else load_force
-    q_pin, v_pin, a_pin = crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
-    trolley = crane.kinematics.trolley(q_pin, v_pin, a_pin)
-    rope = trolley["rope"]
+    rope = support.rope
     mass = crane.load_mass
     tension = np.einsum("in,in->n", rope, mass * gravity + force - mass * load_acceleration)
-    reaction = crane.trolley_mass * (trolley["com_acceleration"] - gravity) - tension * rope
+    reaction = crane.trolley_mass * (support.trolley_acceleration - gravity) - tension * rope
     up = -gravity / np.linalg.norm(gravity)
-    normal = np.cross(up, trolley["travel"], axis=0)
+    normal = np.cross(up, support.travel, axis=0)
     normal /= np.linalg.norm(normal, axis=0)
     side = -np.einsum("in,in->n", normal, reaction)
     vertical = np.einsum("in,in->n", np.broadcast_to(up, reaction.shape), reaction)

@@ -100,6 +100,24 @@ class ServoOptions:
             )
 
 
+@dataclass(frozen=True)
+class RopeSupport:
+    """Where and how the rope hangs along a motion, each (3, N) in world axes.
+
+    Attributes:
+        suspension: the suspension point p_s (the hoist joint's origin).
+        trolley_acceleration: p̈_t, the acceleration of the trolley body's centre of mass.
+        travel: the unit direction the last carrier moves p_s in (a trolley's rail, or the
+            tangent of the circle a slewing jib's head runs on).
+        rope: e, the unit rope vector from the suspension point to the load.
+    """
+
+    suspension: np.ndarray
+    trolley_acceleration: np.ndarray
+    travel: np.ndarray
+    rope: np.ndarray
+
+
 class ServoEquations:
     """The governing equations (4.1)/(5.1) of one system: its compiled kernels with its π bound.
 
@@ -137,21 +155,35 @@ class ServoEquations:
         (N, 3, n_u) and its singular values (N, 3) (section 3), acceleration v̇ = M⁻¹F (n, N),
         output Φ (3, N) and output_acceleration Φ̈ = C v̇ + Ċ v (3, N).
         """
-        kernels = self.kernels
-        w_block, cmb, accel, output, output_acc = kernels.evaluate(
+        w_block, cmb, accel, output, output_acc = self.kernels.evaluate(
             "servo_along", [q.T, v.T, u.T, self.parameters]
         )
-        w_values = kernels.singular_values(w_block)
+        return self._pose_diagnostics(w_block, cmb) | {
+            "acceleration": accel[:, :, 0].T,
+            "output": output[:, :, 0].T,
+            "output_acceleration": output_acc[:, :, 0].T,
+        }
+
+    def evaluate_motion(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`evaluate_along` of a motion whose acceleration ``a`` is known (the closed
+        form's): no acceleration key, and cheaper (C M⁻¹ Bᵀ needs no bias forces)."""
+        w_block, cmb = self.kernels.evaluate("control_map", [q.T, self.parameters])
+        output, _, output_acc = self.output_motion(q, v, a)
+        return self._pose_diagnostics(w_block, cmb) | {
+            "output": output,
+            "output_acceleration": output_acc,
+        }
+
+    def _pose_diagnostics(self, w_block: np.ndarray, cmb: np.ndarray) -> dict[str, np.ndarray]:
+        """W, its condition numbers, C M⁻¹ Bᵀ and its singular values (see evaluate_along)."""
+        w_values = self.kernels.singular_values(w_block)
         with np.errstate(divide="ignore", invalid="ignore"):
             condition = w_values[:, 0] / w_values[:, -1]
         return {
             "W": w_block,
             "W_condition": np.where(np.isfinite(w_block).all(axis=(1, 2)), condition, np.inf),
             "CMinvBT": cmb,
-            "singular_values": kernels.singular_values(cmb),
-            "acceleration": accel[:, :, 0].T,
-            "output": output[:, :, 0].T,
-            "output_acceleration": output_acc[:, :, 0].T,
+            "singular_values": self.kernels.singular_values(cmb),
         }
 
     def inverse_dynamics(
@@ -174,6 +206,19 @@ class ServoEquations:
         )
         return position[:, :, 0].T, velocity[:, :, 0].T, acceleration[:, :, 0].T
 
+    def rope_support(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> RopeSupport:
+        """p_s, p̈_t, the travel and e at every sample of a motion (q, v, a (n, N) in Pinocchio
+        order), compiled: what the reactions (2.10) and the figures need."""
+        rows = self.kernels.evaluate("rope_support", [q.T, v.T, a.T, self.parameters])
+        return RopeSupport(*(x[:, :, 0].T for x in rows))
+
+    def flat_solve(
+        self, target: np.ndarray, guess: np.ndarray, max_iter: int
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Newton to K(q) = [Φ(q); e(q)] = ``target`` (6, N) from ``guess`` (n, N), compiled:
+        (q, converged), or None where it cannot be (see :meth:`ModelKernels.flat_solve`)."""
+        return self.kernels.flat_solve(target, guess, max_iter, self.parameters)
+
     @cached_property
     def stepper(self) -> Stepper:
         """The compiled stepper (or the casadi-VM fallback when no C compiler exists), π bound."""
@@ -182,7 +227,7 @@ class ServoEquations:
     def rest_state(self, gamma0: np.ndarray, tol: float = 1e-12) -> np.ndarray:
         """z0 = [q0, 0, u0]: the system at rest holding its output at γ0 (rope vertical for the crane)."""
         system = self.system
-        q_guess = system.rest_guess(gamma0)
+        q_guess = system.rest_guess(gamma0, self.flat_solve)
         # u from the static forces at the guess (least squares on Bᵀu = g(q)): Newton from u = 0
         # starts where the rope holds nothing, and there the swing rows' Jacobian is singular
         weight = self.inverse_dynamics(q_guess[:, None], *np.zeros((2, self.n, 1)))[:, 0]

@@ -47,9 +47,9 @@ BLOCK = 512
 """Samples solved together, each from a Taylor prediction off the previous block's last pose."""
 
 
-Newton = Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray]]
-"""(target (6, N), guess (n, N), max_iter) -> (q, converged): :meth:`RopeKinematics.solve` or its
-compiled twin."""
+Newton = Callable[[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray] | None]
+"""(target (6, N), guess (n, N), max_iter) -> (q, converged): the compiled twin of
+:meth:`RopeKinematics.solve`, or None where it cannot solve (then numpy's Newton does)."""
 
 
 @dataclass(frozen=True)
@@ -212,7 +212,7 @@ class RopeKinematics:
         model: the crane's pin.Model (Pinocchio coordinate order throughout).
         load_frame: name of the load's frame (the output point).
         hoist: name of the hoist joint (its axis is the rope direction e).
-        carriers: names of the carrier joints; the last one's body hangs the rope (the trolley).
+        carriers: names of the carrier joints (their ranges seed the search for a pose).
     """
 
     def __init__(
@@ -226,8 +226,6 @@ class RopeKinematics:
         frame = model.frames[model.getFrameId(load_frame)]
         self._load = (frame.parentJoint - 1, frame.placement.translation.copy())
         self._rope_axis = joint_kind_and_axis(model.joints[self._hoist + 1])[1]
-        trolley = model.joints[model.getJointId(carriers[-1])].idx_v
-        self._trolley = (trolley, model.inertias[trolley + 1].lever.copy())
 
     def _load_and_rope(self, frames: _Frames) -> tuple[np.ndarray, np.ndarray]:
         joint, local = self._load
@@ -260,37 +258,6 @@ class RopeKinematics:
                 chain.direction_bias(frames, rope, self._hoist, v).T,
             ]
         )
-
-    def trolley(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
-        """Suspension point, the trolley body's centre-of-mass acceleration, its travel and the
-        rope direction e (3, N), from one pass over the chain.
-
-        The travel is the unit direction the last carrier moves the suspension point in: a
-        trolley's rail, or the tangent of the circle a slewing jib's head runs on.
-        """
-        chain = self._chain
-        frames = chain.frames(q)
-        joint, lever = self._trolley
-        com = frames.positions[joint] + frames.rotations[joint] @ lever
-        acceleration = _apply(chain.point_columns(frames, com, joint), a)
-        acceleration += chain.point_bias(frames, com, joint, v)
-        suspension = frames.origins[self._hoist]
-        travel = chain.point_columns(frames, suspension, joint)[:, :, joint]
-        travel /= np.linalg.norm(travel, axis=1, keepdims=True)
-        return {
-            "suspension": suspension.T,
-            "com_acceleration": acceleration.T,
-            "travel": travel.T,
-            "rope": self._load_and_rope(frames)[1].T,
-        }
-
-    def suspension(self, q: np.ndarray) -> np.ndarray:
-        """The rope's suspension point (3, N) at the poses q."""
-        return self._chain.frames(q).origins[self._hoist].T
-
-    def rope_direction(self, q: np.ndarray) -> np.ndarray:
-        """e(q) (3, N): unit rope vector from the suspension point to the load."""
-        return self._load_and_rope(self._chain.frames(q))[1].T
 
     # -- solving K(q) = k --------------------------------------------------------------------------
     def solve(
@@ -367,7 +334,7 @@ class RopeKinematics:
         the ranges wins. Where none is inside the limits, a finer grid of starts is tried. Of many
         targets (a path's samples) only :data:`SEEDS` are solved so, the others from the pose of
         the seed before them (and from scratch where that does not land inside the limits).
-        ``newton`` replaces :meth:`solve` (its compiled twin: the same iterations).
+        ``newton`` replaces :meth:`solve` where it can (its compiled twin: the same iterations).
 
         Raises:
             InfeasibleMotionError: no start converges (``what`` names the sample; the error's
@@ -375,7 +342,11 @@ class RopeKinematics:
         """
         targets = np.asarray(target, dtype=float).reshape(6, -1)
         count = targets.shape[1]
-        solve = newton or self.solve
+
+        def solve(goal: np.ndarray, guess: np.ndarray, max_iter: int) -> tuple[np.ndarray, ...]:
+            compiled = None if newton is None else newton(goal, guess, max_iter)
+            return self.solve(goal, guess, max_iter) if compiled is None else compiled
+
         if count > SEEDS:  # many targets (a path's samples): seed a few, start the rest from them
             every = -(-count // SEEDS)
             seeds = self._find_columns(targets[:, ::every], solve)

@@ -55,6 +55,9 @@ class SymbolicDynamics:
         output_position: Φ(q), the output point's world position (3.1; eq. 2.7 for the crane).
         output_jacobian: C(q) = ∂Φ/∂q (3.2).
         output_bias_acceleration: Ċ(q, v) v.
+        joint_origins: world position of each joint's origin, before its own motion (the
+            suspension point of a rope is the hoist's), indexed by Pinocchio joint id (0: world).
+        body_centres: world position of each body's centre of mass c(q; π), same indexing.
     """
 
     q: ca.SX
@@ -69,6 +72,8 @@ class SymbolicDynamics:
     output_position: ca.SX
     output_jacobian: ca.SX
     output_bias_acceleration: ca.SX
+    joint_origins: tuple[ca.SX, ...]
+    body_centres: tuple[ca.SX, ...]
 
     def functions(self) -> dict[str, ca.Function]:
         """Numeric casadi Functions of every quantity (π fixed to the system's), for checks and notebooks."""
@@ -108,6 +113,8 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
 
     rotations: list[ca.SX] = [ca.SX.eye(3)]
     positions: list[ca.SX] = [ca.SX.zeros(3)]
+    origins: list[ca.SX] = [ca.SX.zeros(3)]
+    centres: list[ca.SX] = [ca.SX.zeros(3)]
     # angular-velocity Jacobian of each joint frame, built up along the chain
     angular_jacobians: list[ca.SX] = [ca.SX.zeros(3, nv)]
     mass_matrix = ca.SX.zeros(nv, nv)
@@ -120,6 +127,7 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
         placement = model.jointPlacements[i]
         rot = rotations[parent] @ ca.SX(placement.rotation)
         pos = positions[parent] + rotations[parent] @ ca.SX(placement.translation)
+        origins.append(pos)
         qi = q[joint.idx_q]
         jac_w = ca.SX(angular_jacobians[parent])
         if kind == "revolute":
@@ -133,12 +141,13 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
         angular_jacobians.append(jac_w)
         mass = par(f"body{i}.mass")
         lever = ca.vertcat(*(par(f"body{i}.com_{a}") for a in "xyz"))
+        centres.append(pos + rot @ lever)
         rotational = ca.SX.zeros(3, 3)
         for r in range(3):
             for c in range(r, 3):
                 rotational[r, c] = rotational[c, r] = par(f"body{i}.I{r}{c}")
         if not (mass.is_zero() and rotational.is_zero()):
-            com = pos + rot @ lever
+            com = centres[i]
             jac_c = ca.jacobian(com, q)
             omega = jac_w @ v
             inertia = rot @ rotational @ rot.T  # about the centre of mass, world frame
@@ -160,7 +169,7 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
     out_bias = ca.jtimes(out_jac @ v, q, v)
     values = parameter_values(system)
     damping = ca.vertcat(*(par(f"damping{k}") for k in range(nv)))
-    dynamics = [mass_matrix, bias, damping, actuation]
+    dynamics = [mass_matrix, bias, damping, actuation, *centres]
     if not parametric:
         dynamics = ca.substitute(dynamics, [pi], [ca.DM(values)])
     return SymbolicDynamics(
@@ -176,4 +185,6 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
         output_position=out_pos,
         output_jacobian=out_jac,
         output_bias_acceleration=out_bias,
+        joint_origins=tuple(origins),
+        body_centres=tuple(dynamics[4:]),
     )

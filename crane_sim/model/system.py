@@ -32,9 +32,9 @@ class ServoSystem:
         independent: indices (Pinocchio order) of the independent coordinates of the coordinate
             partitioning (4.2); the others are the dependent ones, whose block W must be regular.
         input_names: names of the entries of u.
-        rest_guess_map: maps output positions γ0, (3,) or (3, N), to starting guesses of q for
-            the rest state, (nv,) or (nv, N) (Pinocchio order); by default the midpoint of the
-            joint limits.
+        rest_guess_map: maps output positions γ0, (3,) or (3, N), and a pose solver or None to
+            starting guesses of q for the rest state, (nv,) or (nv, N) (Pinocchio order); by
+            default the midpoint of the joint limits.
     """
 
     model: pin.Model
@@ -43,7 +43,7 @@ class ServoSystem:
     damping: np.ndarray
     independent: tuple[int, ...]
     input_names: tuple[str, ...]
-    rest_guess_map: Callable[[np.ndarray], np.ndarray] | None = None
+    rest_guess_map: Callable[[np.ndarray, Callable | None], np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         nv = self.model.nv
@@ -83,14 +83,15 @@ class ServoSystem:
         """Indices of the dependent coordinates of (4.2), in Pinocchio order."""
         return tuple(i for i in range(self.nv) if i not in self.independent)
 
-    def rest_guess(self, gamma0: np.ndarray) -> np.ndarray:
+    def rest_guess(self, gamma0: np.ndarray, newton: Callable | None = None) -> np.ndarray:
         """Starting guess of q for the rest state holding the output at ``gamma0``.
 
         ``gamma0`` is one position (3,) or several (3, N); the guess is (nv,) or (nv, N).
+        ``newton`` is passed to ``rest_guess_map`` (a compiled pose solver it may use).
         """
         gamma0 = np.asarray(gamma0, dtype=float)
         if self.rest_guess_map is not None:
-            return np.asarray(self.rest_guess_map(gamma0), dtype=float)
+            return np.asarray(self.rest_guess_map(gamma0, newton), dtype=float)
         lower, upper = self.model.lowerPositionLimit, self.model.upperPositionLimit
         middle = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
         return middle if gamma0.ndim == 1 else np.repeat(middle[:, None], gamma0.shape[1], axis=1)

@@ -35,6 +35,7 @@ __all__ = [
     "limit_values",
     "resolve_limits",
     "rope_swing",
+    "swing_angle",
 ]
 
 
@@ -321,4 +322,9 @@ def rope_swing(system: ServoSystem, q: np.ndarray) -> np.ndarray:
     unit_rate = np.zeros(system.nv)
     unit_rate[hoist] = 1.0
     _, rope, _ = ServoEquations(system).output_motion(q, unit_rate, np.zeros(system.nv))
+    return swing_angle(rope)
+
+
+def swing_angle(rope: np.ndarray) -> np.ndarray:
+    """The angle [rad] of the rope direction e (3, N) from the vertical, acos(−e_z), (N,)."""
     return np.arccos(np.clip(-rope[2], -1.0, 1.0))
