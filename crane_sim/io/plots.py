@@ -40,7 +40,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from crane_sim.checks import choice
+from crane_sim.io.batched_ticks import batch_ticks
 from crane_sim.io.forked import ForkedWriter
+from crane_sim.io.png import write_png
 from crane_sim.io.results import ERROR_COLUMNS, Results, closed_loop_columns
 from crane_sim.io.wind_series import wind_force
 from crane_sim.plan.paths import RestToRestProfile
@@ -80,7 +82,6 @@ LEGEND_ENTRY_IN = 2.7
 LIMIT_VIEW = 1.5
 """A limit the scenario did not give is drawn only within this many times the data's peak."""
 FIGURE_FORMATS = ("png", "svg", "pdf")
-PNG_COMPRESSION = 1
 MM_PER_M = 1000.0
 
 _TIME_LABEL = "t [s]"
@@ -205,12 +206,16 @@ def _figure_legend(fig: Figure, entries: Mapping[str, Any], top_in: float) -> No
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
-    """Render with Agg and write the figure in the format of ``path``'s suffix (PNG: zlib level 1,
-    a third of the time of the default 6; SVG and PDF: vector graphics)."""
-    FigureCanvasAgg(fig)
-    png = {"pil_kwargs": {"compress_level": PNG_COMPRESSION}} if path.suffix == ".png" else {}
-    fig.savefig(path, dpi=DPI, **png)
-    return path
+    """Render with Agg at DPI, the ticks batched (:func:`batch_ticks`), and write the figure in
+    the format of ``path``'s suffix (PNG: :func:`write_png`; SVG and PDF: vector graphics)."""
+    fig.set_dpi(DPI)
+    canvas = FigureCanvasAgg(fig)
+    batch_ticks(fig, canvas.get_renderer())
+    if path.suffix != ".png":
+        fig.savefig(path, dpi=DPI)
+        return path
+    canvas.draw()
+    return write_png(path, np.asarray(canvas.buffer_rgba()))
 
 
 def _fixed_layout(

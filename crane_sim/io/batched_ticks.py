@@ -1,0 +1,132 @@
+"""An axes' ticks, grid lines and tick labels drawn as a few artists instead of five per tick.
+
+Matplotlib draws every tick of an axis as its own :class:`~matplotlib.axis.Tick`: two tick lines,
+a grid line and two labels, each a full artist created and drawn one by one. In the figures of a
+run they are ~80 % of the drawing time (a 4 × 2 grid of panels has ~120 ticks). Just before a
+figure is rendered, :func:`batch_ticks` replaces them on each plain 2D axis with
+
+* one line of all the grid lines (NaN-separated segments),
+* one line of all the tick marks (the tick's own marker, size and width),
+* one text per tick label (the tick's own font, colour and pad),
+
+at the locations and with the labels of the axis' own locator and formatter, and places the axis
+label where matplotlib would (beyond the tick labels' extent by the label pad). The figure shows
+the same ticks, grid and labels in the same places. An axis that is not linear, has minor ticks,
+ticks on the far side, rotated labels or an offset text ("1e-5") is left to matplotlib.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from matplotlib import transforms
+from matplotlib.axis import Axis
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import NullLocator
+
+__all__ = ["batch_ticks"]
+
+_CLOSE = 1e-10
+"""A location this share of the view interval outside it is still drawn (as matplotlib does)."""
+
+
+def batch_ticks(fig: Figure, renderer: Any) -> None:
+    """Batch the ticks of every visible 2D axes of ``fig`` (rendered by ``renderer``)."""
+    for ax in fig.axes:
+        if ax.name != "rectilinear" or not ax.get_visible():
+            continue
+        ax.apply_aspect()  # the final view limits (an equal aspect moves them)
+        for axis in (ax.xaxis, ax.yaxis):
+            if _batchable(axis):
+                _batch_axis(axis, renderer)
+
+
+def _batchable(axis: Axis) -> bool:
+    tick = axis.majorTicks[0]  # its properties are the axis' tick style
+    return (
+        axis.get_visible()
+        and axis.get_scale() == "linear"
+        and isinstance(axis.get_minor_locator(), NullLocator)
+        and not isinstance(axis.get_major_locator(), NullLocator)
+        and not tick.tick2line.get_visible()
+        and not tick.label2.get_visible()
+        and tick.label1.get_rotation() == 0.0
+    )
+
+
+def _batch_axis(axis: Axis, renderer: Any) -> None:
+    """Draw ``axis``' major ticks with batched artists (unless its formatter wants an offset)."""
+    locs = np.asarray(axis.get_major_locator()(), dtype=float)
+    formatter = axis.get_major_formatter()
+    labels = formatter.format_ticks(locs)
+    if formatter.get_offset():
+        return
+    low, high = sorted(axis.get_view_interval())
+    slack = _CLOSE * (high - low)
+    inside = (locs >= low - slack) & (locs <= high + slack)
+    locs, labels = locs[inside], [label for label, keep in zip(labels, inside, strict=True) if keep]
+    ax, tick, is_x = axis.axes, axis.majorTicks[0], axis.axis_name == "x"
+    axis.set_major_locator(NullLocator())  # matplotlib's own ticks: none left to draw
+    zorder = axis.get_zorder()
+
+    def placed(a: Any, b: Any) -> tuple[Any, Any]:  # (along the axis, across it) -> (x, y)
+        return (a, b) if is_x else (b, a)
+
+    if locs.size:
+        _add_line(
+            ax,
+            tick.gridline,
+            placed(np.repeat(locs, 3), np.tile([0.0, 1.0, np.nan], locs.size)),
+            zorder,
+        )
+        _add_line(ax, tick.tick1line, placed(locs, np.zeros_like(locs)), zorder)
+    texts = []
+    if tick.label1.get_visible():
+        pad = tick.get_pad() + tick.get_tick_padding()
+        text_transform = ax.get_xaxis_text1_transform if is_x else ax.get_yaxis_text1_transform
+        where, va, ha = text_transform(pad)
+        style = {"fontproperties": tick.label1.get_fontproperties(),
+                 "color": tick.label1.get_color(), "va": va, "ha": ha, "transform": where,
+                 "clip_on": False, "zorder": zorder}  # fmt: skip
+        texts = [
+            ax.text(*placed(loc, 0.0), label, **style)
+            for loc, label in zip(locs, labels, strict=True)
+        ]
+    _place_label(axis, [t.get_window_extent(renderer) for t in texts if t.get_text()])
+
+
+def _add_line(ax: Any, like: Line2D, data: tuple[np.ndarray, np.ndarray], zorder: float) -> None:
+    """A line styled as the tick's ``like`` (its transform, colour, marker), if visible, unclipped
+    as a tick's lines are.
+
+    Added as a plain artist: ``add_line`` would count the locations as data and move the limits.
+    """
+    if not like.get_visible():
+        return
+    line = Line2D([], [])
+    line.update_from(like)
+    line.set_data(*data)
+    line.set_zorder(zorder)
+    ax.add_artist(line)
+    line.set_clip_on(False)  # add_artist clips to the axes: the tick marks lie outside
+
+
+def _place_label(axis: Axis, extents: list[transforms.Bbox]) -> None:
+    """The axis label beyond the tick labels and the spine by the label pad, as matplotlib puts it
+    (an offset in inches from the axes' edge, so it holds at the DPI of any output format)."""
+    ax = axis.axes
+    fig = ax.get_figure(root=True)
+    dpi = fig.dpi
+    pad = axis.labelpad * dpi / 72
+    if axis.axis_name == "x":
+        spine = ax.spines.get("bottom", ax).get_window_extent()
+        edge = transforms.Bbox.union([*extents, spine]).y0 - pad
+        shift = transforms.ScaledTranslation(0, (edge - ax.bbox.y0) / dpi, fig.dpi_scale_trans)
+        axis.set_label_coords(0.5, 0.0, transform=ax.transAxes + shift)
+    else:
+        spine = ax.spines.get("left", ax).get_window_extent()
+        edge = transforms.Bbox.union([*extents, spine]).x0 - pad
+        shift = transforms.ScaledTranslation((edge - ax.bbox.x0) / dpi, 0, fig.dpi_scale_trans)
+        axis.set_label_coords(0.0, 0.5, transform=ax.transAxes + shift)

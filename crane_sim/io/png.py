@@ -1,0 +1,44 @@
+"""A rendered image written as a PNG file, fast: no row filters, zlib at its fastest level.
+
+Pillow (matplotlib's PNG writer) tries its five row filters on every row to pick the best; on a
+figure (mostly white, thin lines) that costs ~2/3 of the writing time and buys nothing at zlib's
+fastest level. :func:`write_png` writes rows unfiltered (PNG filter type 0), 8-bit RGB when every
+pixel is opaque (a figure: a quarter fewer bytes to compress), RGBA otherwise.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["PNG_COMPRESSION", "write_png"]
+
+PNG_COMPRESSION = 1
+"""zlib level of the image data: the fastest; a figure's file is about as large as at level 6."""
+_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_COLOR_TYPES = {3: 2, 4: 6}  # channels -> PNG colour type (truecolour, truecolour with alpha)
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+def write_png(path: Path, rgba: np.ndarray) -> Path:
+    """Write ``rgba`` (height, width, 4) uint8 to ``path`` as a PNG file; return the path."""
+    image = np.asarray(rgba, dtype=np.uint8)
+    if image.ndim != 3 or image.shape[2] != 4:
+        raise ValueError(f"write_png needs an (height, width, 4) image, got shape {image.shape}")
+    if (image[..., 3] == 255).all():
+        image = image[..., :3]
+    height, width, channels = image.shape
+    rows = np.zeros((height, 1 + width * channels), dtype=np.uint8)  # column 0: filter type 0
+    rows[:, 1:] = image.reshape(height, -1)
+    header = struct.pack(">IIBBBBB", width, height, 8, _COLOR_TYPES[channels], 0, 0, 0)
+    data = zlib.compress(rows.tobytes(), PNG_COMPRESSION)
+    Path(path).write_bytes(
+        _SIGNATURE + _chunk(b"IHDR", header) + _chunk(b"IDAT", data) + _chunk(b"IEND", b"")
+    )
+    return Path(path)
