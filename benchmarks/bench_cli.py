@@ -1,16 +1,25 @@
-"""`crane-sim run scenarios/maneuver1_cylindrical.toml`, warm, with all its outputs, wall time.
+"""`crane-sim run scenarios/maneuver1_cylindrical.toml`, warm, with all its outputs, wall and CPU time.
 
 Each run is a fresh process (as a user runs it), the compile cache warm. The project: the full
 command (trajectory.csv, summary.json, figures/*.png, recording.rrd). The floor: the same command
-with --no-figures --no-rerun (start-up, imports, solve, CSV and JSON). CPU time of each (user +
-system of the process and its writer children) is printed too: on a 2-core machine shared with
-other work, wall time depends on what else runs. Target (issue 13): <= 1.0 s wall.
+with --no-figures --no-rerun (start-up, imports, solve, CSV and JSON); --no-rerun and --no-figures
+between them give what the figures and the recording cost. CPU time of each (user + system of the
+process and its writer children) is printed too: on a 2-core machine shared with other work, wall
+time depends on what else runs, and wall time cannot fall below CPU time / 2. The load average
+before and after is printed with them. Target (issue 13): <= 1.0 s wall.
 
-    python benchmarks/bench_cli.py
+"Warm" includes Python's bytecode: the package's modules are compiled once into a cache folder of
+this run (PYTHONPYCACHEPREFIX), as an installed package or a writable checkout has them, even where
+PYTHONDONTWRITEBYTECODE is set (compiling crane_sim's modules anew costs every run ~0.15 s of CPU);
+``--no-bytecode-cache`` measures with the environment as it is.
+
+    python benchmarks/bench_cli.py [--repeats 7] [--no-bytecode-cache]
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import resource
 import statistics
 import subprocess
@@ -20,43 +29,62 @@ import time
 from pathlib import Path
 
 SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "maneuver1_cylindrical.toml"
-REPEATS = 7
+VARIANTS = {
+    "all outputs": [],
+    "--no-rerun (figures)": ["--no-rerun"],
+    "--no-figures (recording)": ["--no-figures"],
+    "--no-figures --no-rerun (floor)": ["--no-figures", "--no-rerun"],
+}
 
 
-def timed(args: list[str]) -> tuple[float, float]:
+def timed(args: list[str], env: dict[str, str]) -> tuple[float, float]:
     """(wall, CPU) seconds of one ``crane-sim`` process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "crane_sim", *args], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "crane_sim", *args], check=True, capture_output=True, env=env
+    )
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return wall, cpu
 
 
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--no-bytecode-cache", action="store_true",
+                        help="run with the environment as it is (PYTHONDONTWRITEBYTECODE kept)")  # fmt: skip
+    options = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        variants = {
-            "full": ["run", str(SCENARIO), "--out", f"{tmp}/full", "-q"],
-            "bare": ["run", str(SCENARIO), "--out", f"{tmp}/bare", "-q", "--no-figures",
-                     "--no-rerun"],
-        }  # fmt: skip
-        for args in variants.values():
-            timed(args)  # warm: compile cache, file cache
-        samples: dict[str, list[tuple[float, float]]] = {name: [] for name in variants}
-        for _ in range(REPEATS):
-            for name, args in variants.items():
-                samples[name].append(timed(args))
-    wall = {name: statistics.median(w for w, _ in runs) for name, runs in samples.items()}
-    cpu = {name: statistics.median(c for _, c in runs) for name, runs in samples.items()}
-    print(f"crane-sim run maneuver1_cylindrical, warm, medians of {REPEATS}")
-    print(
-        f"  all outputs                          {wall['full']:6.2f} s wall  {cpu['full']:6.2f} s CPU"
-    )
-    print(
-        f"  --no-figures --no-rerun (floor)      {wall['bare']:6.2f} s wall  {cpu['bare']:6.2f} s CPU"
-        f"   ratio {wall['full'] / wall['bare']:.2f}x"
-    )
+        env = dict(os.environ)
+        if not options.no_bytecode_cache:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            env["PYTHONPYCACHEPREFIX"] = f"{tmp}/pycache"
+        runs = {
+            name: ["run", str(SCENARIO), "--out", f"{tmp}/out{k}", "-q", *flags]
+            for k, (name, flags) in enumerate(VARIANTS.items())
+        }
+        for args in runs.values():
+            timed(args, env)  # warm: compile cache, file cache, bytecode
+        load_before = _load()
+        samples: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
+        for _ in range(options.repeats):
+            for name, args in runs.items():
+                samples[name].append(timed(args, env))
+    wall = {name: statistics.median(w for w, _ in s) for name, s in samples.items()}
+    cpu = {name: statistics.median(c for _, c in s) for name, s in samples.items()}
+    cache = "no bytecode cache" if options.no_bytecode_cache else "bytecode cached"
+    print(f"crane-sim run maneuver1_cylindrical, warm ({cache}), medians of {options.repeats}")
+    print(f"  load average before {load_before}, after {_load()}")
+    floor = "--no-figures --no-rerun (floor)"
+    for name in runs:
+        ratio = f"   ratio to the floor {wall[name] / wall[floor]:.2f}x" if name != floor else ""
+        print(f"  {name:34s} {wall[name]:6.2f} s wall  {cpu[name]:6.2f} s CPU{ratio}")
     print("  target: <= 1.0 s wall with all outputs")
 
 
