@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.mathtext import MathTextParser
 
 from crane_sim.checks import choice
 from crane_sim.io.batched_ticks import batch_ticks
@@ -642,6 +643,7 @@ def write_figures(
     if processes <= 1:
         return [writer(results, out, options) for writer in _share(writers, *share)]
     style = {"titles": titles, "file_format": file_format}
+    _prepare_text()  # once here, not once in each process forked below
     helpers = [
         ForkedWriter(__name__, "write_figures", share=(k, processes), **style)
         for k in range(1, processes)
@@ -659,6 +661,11 @@ def write_figures(
         next(k for k in range(processes) if w in _share(writers, k, processes)) for w in writers
     ]
     return [next(shares[k]) for k in owners]
+
+
+def _prepare_text() -> None:
+    """Build matplotlib's math text parser and load the fonts of the labels (``$\\varphi$``, ...)."""
+    MathTextParser("agg").parse(r"$\varphi\,\dot{s}\,\theta_1$", dpi=DPI)
 
 
 _DRAWING_COST = {"fig3_profile": 5, "fig4_paths": 5, "fig5_motion": 8, "fig_limits": 8,
