@@ -34,7 +34,7 @@ def main() -> None:
         crane, plant = make_plant(scenario)
         q0 = plant_start(scenario, crane, sol.reference)
 
-        parts: dict[str, list[float]] = {"set-up": [], "controller": [], "C loop": []}
+        parts: dict[str, list[float]] = {"set-up": [], "controller": [], "C loop": [], "rest": []}
 
         def loop(run, parts=None, sol=sol, scenario=scenario, model=model, plant=plant, q0=q0):
             start = time.perf_counter()
@@ -45,6 +45,7 @@ def main() -> None:
                 parts["set-up"].append(set_up)
                 parts["controller"].append(result.step_times.sum())
                 parts["C loop"].append(result.wall_time)
+                parts["rest"].append(time.perf_counter() - start - set_up - result.wall_time)
             return result
 
         compiled, reference = loop(simulate), loop(hybrid.simulate_reference)
@@ -79,12 +80,11 @@ def main() -> None:
             "loop <= 100 ms and faster than the MuJoCo rollout",
         )
         share = {key: statistics.median(values) * 1e3 for key, values in parts.items()}
-        rest = times["loop"] * 1e3 - share["C loop"] - share["set-up"]
         print(
             f"  in the loop (medians): controller {share['controller']:.1f} ms, plant and output "
             f"{share['C loop'] - share['controller']:.1f} ms (the plant alone, open loop: "
             f"{times['plant'] * 1e3:.1f} ms), controller set-up {share['set-up']:.1f} ms, "
-            f"the rest (wind table, buffers) {rest:.1f} ms"
+            f"the rest (wind table, buffers) {share['rest']:.1f} ms"
         )
         print(f"  whole crane_sim.run({name}): {times['run'] * 1e3:.1f} ms")
 
