@@ -164,6 +164,7 @@ class SymbolicKernels:
         complement[ind, :] = ca.SX.eye(len(ind))
         complement[dep, :] = -ca.solve(w_block, u_block)
         accel_free = cholesky_solve(mass, force)
+        input_map = jac @ cholesky_solve(mass, twin.actuation.T)  # C M⁻¹ Bᵀ
         dv = a0 * v + v_hist
         residual = ca.vertcat(
             a0 * q + q_hist - v,
@@ -200,11 +201,11 @@ class SymbolicKernels:
             ),
             "servo_along": ca.Function(
                 "servo_along", [q, v, u, pi],
-                [dense(w_block), dense(jac @ cholesky_solve(mass, twin.actuation.T)), accel_free,
+                [dense(w_block), dense(input_map), accel_free,
                  twin.output_position, jac @ accel_free + twin.output_bias_acceleration],
             ),
             "control_map": ca.Function(
-                "control_map", [q, pi], [w_block, jac @ ca.solve(mass, twin.actuation.T)]
+                "control_map", [q, pi], [w_block, input_map]
             ),
             "inverse_dynamics": ca.Function(
                 "inverse_dynamics", [q, v, accel, force_out, pi],
