@@ -17,8 +17,8 @@ from crane_sim.control.compiled_loop import simulate
 from crane_sim.control.hybrid import ClosedLoopError, ClosedLoopResult, Gains, HybridController
 from crane_sim.control.plant import Plant
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError
-from crane_sim.inverse.feasibility import check_motion
-from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.feasibility import check_motion, check_tension
+from crane_sim.inverse.flatness import FlatnessSolver, rope_from_load
 from crane_sim.inverse.reactions import constraint_reactions
 from crane_sim.inverse.servo import (
     RopeSupport,
@@ -107,6 +107,12 @@ def limit_report(
     return check_limits(limits, t, u, crane.to_pin(dq), swing, tension)
 
 
+PREFLIGHT_STEP = 0.05
+"""[s] The preflight solves the closed form's poses this far apart (the rope's tension at every
+sample; where a pose fails, every sample, to name the first time): the DAE's own motion is checked
+at every sample after its solve."""
+
+
 def preflight(
     scenario: Scenario,
     crane: CraneModel | None = None,
@@ -121,7 +127,14 @@ def preflight(
     crane = crane or CraneModel.from_parameters(scenario.crane)
     resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
     t, reference = path if path is not None else reference_path(scenario)
-    FlatnessSolver(crane).motion(t, reference)
+    check_tension(t, rope_from_load(crane.gravity_vector, crane.load_mass, reference)[3])
+    stride = max(1, round(PREFLIGHT_STEP / scenario.solver.dt))
+    coarse = np.unique(np.r_[0 : t.size : stride, t.size - 1])
+    flat = FlatnessSolver(crane)
+    try:
+        flat.motion(t[coarse], reference[:, :, coarse])
+    except InfeasibleMotionError:  # at every sample: the first time exactly
+        flat.motion(t, reference)
     if scenario.plant is not None:
         real = plant_crane(scenario)
         q0 = plant_start(scenario, real, reference)

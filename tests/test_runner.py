@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 
 from crane_sim.errors import InfeasibleMotionError, ScenarioError
+from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.io.folders import MANIFEST
 from crane_sim.io.results import TRAJECTORY_COLUMNS
 from crane_sim.io.scenario import load_scenario, parse_scenario
-from crane_sim.runner import run
+from crane_sim.model.crane import CraneModel
+from crane_sim.runner import reference_path, run
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -57,6 +59,18 @@ def test_target_beyond_the_girder_is_out_of_reach(method: str) -> None:
     far = {"kind": "line", "start": [5, 0, -5], "target": [11, 0, -5]}
     with pytest.raises(InfeasibleMotionError, match=r"out of reach at t = .* s = "):
         run(scenario_with(far, method))
+
+
+def test_the_preflight_names_the_first_sample_out_of_reach() -> None:
+    """The preflight solves the closed form's poses 50 ms apart, and where one fails at every
+    sample: it names the first failing sample (14.51 s, between the coarse 14.50 and 14.55)."""
+    far = scenario_with({"kind": "line", "start": [5, 0, -5], "target": [11, 0, -5]}, "bdf1")
+    t, reference = reference_path(far)
+    with pytest.raises(InfeasibleMotionError) as every_sample:
+        FlatnessSolver(CraneModel.from_parameters(far.crane)).motion(t, reference)
+    with pytest.raises(InfeasibleMotionError, match=r"out of reach at t = 14\.51 s") as preflight:
+        run(far)
+    assert preflight.value.time == every_sample.value.time == pytest.approx(14.51)
 
 
 def test_swing_beyond_the_limit_is_reported() -> None:

@@ -52,14 +52,16 @@ class FlatSolution:
 
 
 def rope_from_load(
-    gravity: np.ndarray, load_mass: float, reference: np.ndarray, force: np.ndarray
+    gravity: np.ndarray, load_mass: float, reference: np.ndarray, force: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """e, ė, ë (3, N) and the signed tension (N,) from γ_d's derivatives (5, 3, N) and F (3, 3, N).
+    """e, ė, ë (3, N) and the signed tension (N,) from γ_d's derivatives (5, 3, N) and F (3, 3, N)
+    (None: no force).
 
     The tension is negative where the rope would have to push (the load accelerating down faster
     than gravity, a slack rope).
     """
     g = np.asarray(gravity, dtype=float)[:, None]
+    force = np.zeros((3, *reference.shape[1:])) if force is None else force
     acc = reference[2] - g - force[0] / load_mass
     jerk = reference[3] - force[1] / load_mass
     snap = reference[4] - force[2] / load_mass
@@ -95,7 +97,6 @@ class FlatnessSolver:
         """
         crane = self.crane
         t = np.asarray(t, dtype=float)
-        force = np.zeros((3, 3, t.size)) if force is None else force
         rope, rope_rate, rope_acc, tension = rope_from_load(
             crane.gravity_vector, crane.load_mass, reference, force
         )
