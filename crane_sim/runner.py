@@ -117,10 +117,13 @@ def preflight(
     scenario: Scenario,
     crane: CraneModel | None = None,
     path: tuple[np.ndarray, np.ndarray] | None = None,
+    every_sample: bool = False,
 ) -> None:
     """Can the crane follow the path at all? The closed form answers exactly and fast.
 
-    ``path`` is the scenario's (t, reference) when the caller has it already.
+    ``path`` is the scenario's (t, reference) when the caller has it already. The poses are
+    solved :data:`PREFLIGHT_STEP` apart, or with ``every_sample`` at every sample (``crane-sim
+    validate``: no DAE run checks the motion after it).
     Raises InfeasibleMotionError naming the first time of a slack rope, a load above the girder
     or a coordinate outside its joint limits, before any DAE solver can diverge on such a path.
     """
@@ -128,7 +131,7 @@ def preflight(
     resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
     t, reference = path if path is not None else reference_path(scenario)
     check_tension(t, rope_from_load(crane.gravity_vector, crane.load_mass, reference)[3])
-    stride = max(1, round(PREFLIGHT_STEP / scenario.solver.dt))
+    stride = 1 if every_sample else max(1, round(PREFLIGHT_STEP / scenario.solver.dt))
     coarse = np.unique(np.r_[0 : t.size : stride, t.size - 1])
     flat = FlatnessSolver(crane)
     try:
