@@ -18,7 +18,7 @@ from crane_sim.control.hybrid import ClosedLoopError, ClosedLoopResult, Gains, H
 from crane_sim.control.plant import Plant
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.feasibility import check_motion, check_tension
-from crane_sim.inverse.flatness import FlatnessSolver, rope_from_load
+from crane_sim.inverse.flatness import FlatnessSolver, rope_tension
 from crane_sim.inverse.reactions import constraint_reactions
 from crane_sim.inverse.servo import (
     RopeSupport,
@@ -130,7 +130,7 @@ def preflight(
     crane = crane or CraneModel.from_parameters(scenario.crane)
     resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
     t, reference = path if path is not None else reference_path(scenario)
-    check_tension(t, rope_from_load(crane.gravity_vector, crane.load_mass, reference)[3])
+    check_tension(t, rope_tension(crane.gravity_vector, crane.load_mass, reference))
     stride = 1 if every_sample else max(1, round(PREFLIGHT_STEP / scenario.solver.dt))
     coarse = np.unique(np.r_[0 : t.size : stride, t.size - 1])
     flat = FlatnessSolver(crane)
@@ -169,11 +169,12 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
     equations = ServoEquations(crane.system)
     start = time.perf_counter()
     if solver_spec.method == "flat":
-        flat = FlatnessSolver(crane).solve(t, reference)
-        q, dq, ddq, u = flat.q, flat.dq, flat.ddq, flat.u
-        stats: dict[str, Any] = {
-            "max_unactuated_residual": float(np.abs(flat.unactuated_residual).max()),
-        }
+        flat = FlatnessSolver(crane)
+        q, dq, ddq, _ = flat.motion(t, reference)
+        q_pin, dq_pin = crane.to_pin(q), crane.to_pin(dq)
+        tau, along, support = equations.motion_report(q_pin, dq_pin, crane.to_pin(ddq))
+        u, unactuated = flat.inputs(tau)
+        stats: dict[str, Any] = {"max_unactuated_residual": float(np.abs(unactuated).max())}
     else:
         preflight(scenario, crane, (t, reference))
         options = ServoOptions(
@@ -182,20 +183,16 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
         )  # fmt: skip
         result = ServoSolver(crane.system, options, equations).solve(t, reference[0], reference[2])
         q, dq, u = crane.to_paper(result.q), crane.to_paper(result.v), result.u
-        ddq = None
         stats = {
             "backend": result.backend,
             "newton_iterations_mean": float(result.iterations.mean()),
             "newton_iterations_max": int(result.iterations.max()),
             "stepper_wall_time_s": result.wall_time,
         }
-    q_pin, dq_pin = crane.to_pin(q), crane.to_pin(dq)
-    if ddq is None:  # the dynamic acceleration M⁻¹(Bᵀu − h − d v) of the solver's state
-        along = equations.evaluate_along(q_pin, dq_pin, u)
+        # the dynamic acceleration M⁻¹(Bᵀu − h − d v) of the solver's state
+        along = equations.evaluate_along(result.q, result.v, u)
         ddq = crane.to_paper(along["acceleration"])
-    else:
-        along = equations.evaluate_motion(q_pin, dq_pin, crane.to_pin(ddq))
-    support = equations.rope_support(q_pin, dq_pin, crane.to_pin(ddq))
+        support = equations.rope_support(result.q, result.v, along["acceleration"])
     reactions = constraint_reactions(crane, support, along["output_acceleration"])
     check_motion(crane, t, q, reactions[2])
     stats["partition_condition_max"] = check_partition(t, along["W_condition"])

@@ -1,4 +1,5 @@
-"""The compiled rope support (kernels' ``rope_support``) against Pinocchio, on three cranes.
+"""The compiled rope support (kernels' ``rope_support``) against Pinocchio, on three cranes, and the
+closed form's fused motion report against its parts.
 
 The constraint reactions (2.10) and the figures read the rope's suspension point p_s, the trolley
 body's centre-of-mass acceleration p̈_t, the unit direction the last carrier moves p_s in and the
@@ -93,3 +94,27 @@ def test_the_compiled_rope_support_is_pinocchios(name: str) -> None:
             np.testing.assert_allclose(
                 getattr(support, field)[:, k], value, rtol=0, atol=tol * scale, err_msg=field
             )
+
+
+@pytest.mark.parametrize("name", ["rotary", "gantry"])
+def test_the_fused_motion_report_equals_its_parts(name: str) -> None:
+    """motion_report (the closed form's one pass) gives what inverse_dynamics, evaluate_along,
+    output_motion and rope_support give one by one."""
+    crane = CraneModel.from_parameters(CRANES[name])
+    equations = ServoEquations(crane.system)
+    model = crane.system.model
+    rng = np.random.default_rng(3)
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    q = lower[:, None] + (upper - lower)[:, None] * rng.uniform(0.2, 0.8, (model.nv, 5))
+    v, a = rng.normal(0.0, 0.5, (2, model.nv, 5))
+    force = rng.normal(0.0, 50.0, (3, 5))
+    tau, along, support = equations.motion_report(q, v, a, force)
+    np.testing.assert_allclose(tau, equations.inverse_dynamics(q, v, a, force), rtol=1e-13)
+    diagnostics = equations.evaluate_along(q, v, np.zeros((len(crane.input_names), 5)))
+    for key in ("W", "CMinvBT", "singular_values", "W_condition", "output"):
+        np.testing.assert_allclose(along[key], diagnostics[key], rtol=1e-12, atol=1e-15)
+    output_acceleration = equations.output_motion(q, v, a)[2]
+    np.testing.assert_allclose(along["output_acceleration"], output_acceleration, atol=1e-12)
+    parts = equations.rope_support(q, v, a)
+    for field in ("suspension", "trolley_acceleration", "travel", "rope"):
+        np.testing.assert_allclose(getattr(support, field), getattr(parts, field), atol=1e-12)

@@ -71,9 +71,22 @@ def rope_from_load(
     unit_rate = (jerk - unit * rate) / norm
     rate2 = np.einsum("in,in->n", unit_rate, jerk) + np.einsum("in,in->n", unit, snap)
     unit_acc = (snap - 2.0 * unit_rate * rate - unit * rate2) / norm
+    return -unit, -unit_rate, -unit_acc, _signed_tension(g, load_mass, acc, norm)
+
+
+def rope_tension(gravity: np.ndarray, load_mass: float, reference: np.ndarray) -> np.ndarray:
+    """The signed tension T = ±m ‖γ̈ − g‖ (N,) of :func:`rope_from_load` alone, without a force."""
+    g = np.asarray(gravity, dtype=float)[:, None]
+    acc = reference[2] - g
+    return _signed_tension(g, load_mass, acc, np.linalg.norm(acc, axis=0))
+
+
+def _signed_tension(
+    g: np.ndarray, load_mass: float, acc: np.ndarray, norm: np.ndarray
+) -> np.ndarray:
+    """m ‖a‖, negative where a points down (the rope would have to push)."""
     up = -g[:, 0] / np.linalg.norm(g)
-    tension = load_mass * norm * np.sign(up @ acc)
-    return -unit, -unit_rate, -unit_acc, tension
+    return load_mass * norm * np.sign(up @ acc)
 
 
 class FlatnessSolver:
@@ -124,14 +137,19 @@ class FlatnessSolver:
         """Exact q, q̇, q̈, u and tension at the times ``t`` for the load path ``reference``."""
         q, dq, ddq, tension = self.motion(t, reference, force)
         crane = self.crane
-        numeric = crane.system
         q_pin, dq_pin, ddq_pin = crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
         load_force = None if force is None else force[0]
         tau = self._equations.inverse_dynamics(q_pin, dq_pin, ddq_pin, load_force)
-        actuation = numeric.actuation
-        u = np.linalg.pinv(actuation.T) @ tau  # least squares: the swing rows are the residual
-        swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]
-        residual = crane.to_paper(tau - actuation.T @ u)[swings]
+        u, residual = self.inputs(tau)
         return FlatSolution(
             t=t, q=q, dq=dq, ddq=ddq, u=u, tension=tension, unactuated_residual=residual
         )
+
+    def inputs(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u (n_u, N) with Bᵀu = τ (Pinocchio order (n, N)) in least squares, and the swing rows
+        τ − Bᵀu that no input drives, which vanish for an exact motion (2, N)."""
+        crane = self.crane
+        actuation = crane.system.actuation
+        u = np.linalg.pinv(actuation.T) @ tau  # least squares: the swing rows are the residual
+        swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]
+        return u, crane.to_paper(tau - actuation.T @ u)[swings]

@@ -6,8 +6,9 @@ parameters π as an input (:mod:`crane_sim.model.structure`), casadi generates C
 - ``servo_residual(z, p) -> (r, ∂r/∂z)``: the step equations (5.1), p = [a0, qh, vh, γ_d, γ̈_d, s, π];
 - ``servo_rest(x, γ, π) -> (r, ∂r/∂x)``: static equilibrium with the output at γ, x = [q, u];
 - ``servo_along(q, v, u, π) -> (W, C M⁻¹ Bᵀ, v̇, Φ, Φ̈)``: diagnostics of a state (4.2, section 3);
-- ``control_map(q, π) -> (W, C M⁻¹ Bᵀ)``: the diagnostics of a pose alone (of a motion whose
-  acceleration is known, the closed form's);
+- ``motion_report(q, v, a, f, π) -> (τ, W, C M⁻¹ Bᵀ, Φ, Φ̈, p_s, p̈_t, a_t, e)``: the inverse
+  dynamics, the diagnostics and the rope support of a motion whose acceleration is known (the
+  closed form's) in one pass (a third fewer operations than the four functions apart);
 - ``inverse_dynamics(q, v, a, f, π) -> τ = M a + h + d ⊙ v − Cᵀ f``: the generalized force Bᵀu needed;
 - ``forward_dynamics(q, v, u, f, π) -> v̇ = M⁻¹ (Bᵀu − h − d ⊙ v + Cᵀ f)`` (2.8 with a force f on
   the output point);
@@ -64,7 +65,7 @@ FUNCTION_NAMES = (
     "servo_residual",
     "servo_rest",
     "servo_along",
-    "control_map",
+    "motion_report",
     "inverse_dynamics",
     "forward_dynamics",
     "output_motion",
@@ -191,6 +192,10 @@ class SymbolicKernels:
         suspension = twin.joint_origins[hoist_joint]
         travel = ca.jacobian(suspension, q)[:, trolley]
         pose_jac = ca.jacobian(pose, q)
+        inverse = mass @ accel + twin.bias_forces + twin.damping * v - jac.T @ force_out
+        output_accel = jac @ accel + twin.output_bias_acceleration
+        support = [suspension, centre_jac @ accel + ca.jtimes(centre_jac @ v, q, v),
+                   travel / ca.norm_2(travel), rope]  # fmt: skip
         functions = {
             "servo_residual": ca.Function(
                 "servo_residual", [z, params], [residual, dense(ca.jacobian(residual, z))]
@@ -204,26 +209,21 @@ class SymbolicKernels:
                 [dense(w_block), dense(input_map), accel_free,
                  twin.output_position, jac @ accel_free + twin.output_bias_acceleration],
             ),
-            "control_map": ca.Function(
-                "control_map", [q, pi], [w_block, input_map]
+            "motion_report": ca.Function(
+                "motion_report", [q, v, accel, force_out, pi],
+                [inverse, w_block, input_map, twin.output_position, output_accel, *support],
             ),
             "inverse_dynamics": ca.Function(
-                "inverse_dynamics", [q, v, accel, force_out, pi],
-                [mass @ accel + twin.bias_forces + twin.damping * v - jac.T @ force_out],
+                "inverse_dynamics", [q, v, accel, force_out, pi], [inverse]
             ),
             "forward_dynamics": ca.Function(
                 "forward_dynamics", [q, v, u, force_out, pi],
                 [cholesky_solve(mass, force + jac.T @ force_out)],
             ),
             "output_motion": ca.Function(
-                "output_motion", [q, v, accel, pi],
-                [twin.output_position, jac @ v, jac @ accel + twin.output_bias_acceleration],
+                "output_motion", [q, v, accel, pi], [twin.output_position, jac @ v, output_accel]
             ),
-            "rope_support": ca.Function(
-                "rope_support", [q, v, accel, pi],
-                [suspension, centre_jac @ accel + ca.jtimes(centre_jac @ v, q, v),
-                 travel / ca.norm_2(travel), rope],
-            ),
+            "rope_support": ca.Function("rope_support", [q, v, accel, pi], support),
             "flat_pose": ca.Function("flat_pose", [q, pi], [pose, dense(pose_jac)]),
             "flat_bias": ca.Function("flat_bias", [q, v, pi], [ca.jtimes(pose_jac @ v, q, v)]),
         }  # fmt: skip
@@ -311,7 +311,7 @@ class ModelKernels:
         n, n_u, dep = self.n, self.n_u, self.n - len(self._system.independent)
         return {
             "servo_along": [(dep, dep), (3, n_u), (n, 1), (3, 1), (3, 1)],
-            "control_map": [(dep, dep), (3, n_u)],
+            "motion_report": [(n, 1), (dep, dep), (3, n_u), *[(3, 1)] * 6],
             "inverse_dynamics": [(n, 1)],
             "forward_dynamics": [(n, 1)],
             "output_motion": [(3, 1), (3, 1), (3, 1)],

@@ -164,15 +164,21 @@ class ServoEquations:
             "output_acceleration": output_acc[:, :, 0].T,
         }
 
-    def evaluate_motion(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict[str, np.ndarray]:
-        """:meth:`evaluate_along` of a motion whose acceleration ``a`` is known (the closed
-        form's): no acceleration key, and cheaper (C M⁻¹ Bᵀ needs no bias forces)."""
-        w_block, cmb = self.kernels.evaluate("control_map", [q.T, self.parameters])
-        output, _, output_acc = self.output_motion(q, v, a)
-        return self._pose_diagnostics(w_block, cmb) | {
-            "output": output,
-            "output_acceleration": output_acc,
+    def motion_report(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, output_force: np.ndarray | None = None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], RopeSupport]:
+        """τ of :meth:`inverse_dynamics`, the diagnostics of :meth:`evaluate_along` (without its
+        acceleration key) and the :meth:`rope_support` of a motion whose acceleration ``a`` is
+        known (the closed form's), from one compiled pass over the samples (arrays (n, N))."""
+        force = np.zeros(3) if output_force is None else np.asarray(output_force).T
+        tau, w_block, cmb, output, output_acc, *support = self.kernels.evaluate(
+            "motion_report", [q.T, v.T, a.T, force, self.parameters]
+        )
+        along = self._pose_diagnostics(w_block, cmb) | {
+            "output": output[:, :, 0].T,
+            "output_acceleration": output_acc[:, :, 0].T,
         }
+        return tau[:, :, 0].T, along, RopeSupport(*(x[:, :, 0].T for x in support))
 
     def _pose_diagnostics(self, w_block: np.ndarray, cmb: np.ndarray) -> dict[str, np.ndarray]:
         """W, its condition numbers, C M⁻¹ Bᵀ and its singular values (see evaluate_along)."""

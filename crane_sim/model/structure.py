@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from crane_sim.errors import CraneSimError
-from crane_sim.model.system import ServoSystem
+from crane_sim.model.system import ServoSystem, per_system
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -92,18 +91,16 @@ class ModelStructure:
             return None
 
 
+@per_system
 def parameter_values(system: ServoSystem) -> np.ndarray:
     """π of ``system``: its non-zero (or always-runtime) data in the order of its structure.
 
-    Memoised per system like :func:`model_structure` (read-only: every user shares it).
+    Memoised per system (read-only: every user shares it).
     """
-    values = _PARAMETERS.get(system)
-    if values is None:
-        values = np.array(
-            [value for _, value, always in _named_values(system) if always or value != 0.0]
-        )
-        values.flags.writeable = False
-        _PARAMETERS[system] = values
+    values = np.array(
+        [value for _, value, always in _named_values(system) if always or value != 0.0]
+    )
+    values.flags.writeable = False
     return values
 
 
@@ -136,22 +133,12 @@ def _code_digest() -> bytes:
     return b"".join(hashlib.sha256((here / name).read_bytes()).digest() for name in _SOURCES)
 
 
-_STRUCTURES: weakref.WeakKeyDictionary[ServoSystem, ModelStructure] = weakref.WeakKeyDictionary()
-_PARAMETERS: weakref.WeakKeyDictionary[ServoSystem, np.ndarray] = weakref.WeakKeyDictionary()
-
-
+@per_system
 def model_structure(system: ServoSystem) -> ModelStructure:
     """The structure of ``system`` and its parameter names (cheap: no symbolic expression built).
 
     Memoised per system: a system's model must not change once it has been used.
     """
-    structure = _STRUCTURES.get(system)
-    if structure is None:
-        structure = _STRUCTURES[system] = _structure(system)
-    return structure
-
-
-def _structure(system: ServoSystem) -> ModelStructure:
     names = tuple(name for name, value, always in _named_values(system) if always or value != 0.0)
     digest = hashlib.sha256()
     digest.update(_geometry(system))

@@ -11,8 +11,11 @@ F_ext a force on the output point. The output is the point's world position Φ(q
 
 from __future__ import annotations
 
+import functools
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -73,7 +76,7 @@ class ServoSystem:
         """Number of generalized coordinates n."""
         return self.model.nv
 
-    @property
+    @functools.cached_property
     def coordinate_names(self) -> tuple[str, ...]:
         """Joint (= coordinate) names in Pinocchio order."""
         return tuple(self.model.names[1:])
@@ -100,6 +103,28 @@ class ServoSystem:
     def output_frame_id(self) -> int:
         """Pinocchio frame index of the output point."""
         return self.model.getFrameId(self.output_frame)
+
+
+Value = TypeVar("Value")
+
+
+def per_system(function: Callable[[ServoSystem], Value]) -> Callable[[ServoSystem], Value]:
+    """``function(system)`` memoised per system, weakly (an entry goes with its system).
+
+    For what follows from a system alone (its structure, π, its coordinates): a system's model
+    must not change once it has been used.
+    """
+    cache: weakref.WeakKeyDictionary[ServoSystem, Value] = weakref.WeakKeyDictionary()
+
+    @functools.wraps(function)
+    def memoised(system: ServoSystem) -> Value:
+        try:
+            return cache[system]
+        except KeyError:
+            value = cache[system] = function(system)
+            return value
+
+    return memoised
 
 
 def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:

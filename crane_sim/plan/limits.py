@@ -22,7 +22,7 @@ import numpy as np
 from crane_sim.checks import number, show, suggest
 from crane_sim.errors import ScenarioError
 from crane_sim.inverse.servo import ServoEquations
-from crane_sim.model.system import ServoSystem
+from crane_sim.model.system import ServoSystem, per_system
 
 __all__ = [
     "Coordinate",
@@ -141,6 +141,7 @@ class Coordinate:
     revolute: bool
 
 
+@per_system
 def coordinates(system: ServoSystem) -> tuple[Coordinate, ...]:
     """Every coordinate of ``system`` by name, in ``system.coordinate_names``' order."""
     model = system.model
