@@ -6,7 +6,11 @@ the plant the compiled forward dynamics and output motion of the real crane's ke
 on the output (the wind) a table at the RK4 stage times computed in one vectorised call. Step for
 step the loop of :func:`crane_sim.control.hybrid.simulate_reference` (RK4 with the plant's
 sub-steps, zero-order hold, the same stop checks, the same messages, composed by the same Python
-functions from what the C loop records); it agrees with that Pinocchio reference to ~1e-12 m.
+functions from what the C loop records); it agrees with that Pinocchio reference to ~3e-14 m in
+the load path on every shipped closed-loop scenario, its inputs to the loop's own round-off floor
+(~1e-9 of their peak: ``benchmarks/closed_loop_roundoff.py``). Per control step the plant costs 40
+evaluations of the forward dynamics (0.2 µs each for the rotary crane), the controller one BDF step
+(~6 µs): a 20 s loop takes ~30 ms.
 
 :func:`simulate` runs it, or the Python reference where nothing can be compiled.
 """
