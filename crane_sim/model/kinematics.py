@@ -226,6 +226,9 @@ class RopeKinematics:
         frame = model.frames[model.getFrameId(load_frame)]
         self._load = (frame.parentJoint - 1, frame.placement.translation.copy())
         self._rope_axis = joint_kind_and_axis(model.joints[self._hoist + 1])[1]
+        # the joint limits as columns (n, 1), read once: pin.Model hands out a copy per access
+        self._lower = np.asarray(model.lowerPositionLimit, dtype=float)[:, None]
+        self._upper = np.asarray(model.upperPositionLimit, dtype=float)[:, None]
 
     def _load_and_rope(self, frames: _Frames) -> tuple[np.ndarray, np.ndarray]:
         joint, local = self._load
@@ -285,7 +288,7 @@ class RopeKinematics:
         """Starts (n, S): the carriers over their ranges (``angles`` per turn of a revolute one,
         ``positions`` along a prismatic one), the hoist mid-range, the rope straight down."""
         model = self.model
-        lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+        lower, upper = self._lower[:, 0], self._upper[:, 0]
         start = 0.5 * (lower + upper)
         start[[i for i in range(model.nv) if i not in (*self._carriers, self._hoist)]] = 0.0
         grids = []
@@ -315,8 +318,7 @@ class RopeKinematics:
 
     def _canonical(self, q: np.ndarray) -> np.ndarray:
         """Revolute coordinates turned by whole turns to lie nearest the middle of their range."""
-        model = self.model
-        middle = 0.5 * (model.lowerPositionLimit + model.upperPositionLimit)[:, None]
+        middle = 0.5 * (self._lower + self._upper)
         out = q.copy()
         turns = np.round((q[self._revolute] - middle[self._revolute]) / (2.0 * np.pi))
         out[self._revolute] -= 2.0 * np.pi * turns
@@ -385,8 +387,7 @@ class RopeKinematics:
             np.repeat(targets, tries, axis=1), np.tile(starts, (1, count)), START_MAX_ITER
         )
         q = self._canonical(q)
-        model = self.model
-        lower, upper = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
+        lower, upper = self._lower, self._upper
         span = upper - lower
         outside = (np.maximum(lower - q, 0) + np.maximum(q - upper, 0)) / span
         distance = np.abs(q - 0.5 * (lower + upper)) / span
@@ -408,9 +409,7 @@ class RopeKinematics:
 
     def inside(self, q: np.ndarray) -> np.ndarray:
         """Which poses q (n, N) keep every coordinate within its joint limits."""
-        model = self.model
-        lower, upper = model.lowerPositionLimit[:, None], model.upperPositionLimit[:, None]
-        return np.all((q >= lower) & (q <= upper), axis=0)
+        return np.all((q >= self._lower) & (q <= self._upper), axis=0)
 
     def track(
         self,
