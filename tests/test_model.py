@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -152,3 +154,35 @@ def test_twin_follows_parameter_overrides() -> None:
         rtol=1e-12,
         atol=1e-10,
     )
+
+
+def test_a_crane_is_made_once_until_its_urdf_changes(tmp_path, monkeypatch) -> None:
+    """from_parameters is memoised by parameters, overrides and the URDF file (path, mtime,
+    size): the same scenario shares one crane, an edited URDF (or another file under the same
+    relative name) gives a new one with the file's new data."""
+    shipped = CraneParameters().urdf.read_text()
+    heavier = shipped.replace('<mass value="100.0"/>', '<mass value="150.0"/>', 1)
+    assert heavier != shipped
+    urdf = tmp_path / "crane.urdf"
+    urdf.write_text(shipped)
+    params = CraneParameters(urdf=urdf)
+    first = CraneModel.from_parameters(params)
+    assert CraneModel.from_parameters(params) is first
+    assert CraneModel.from_parameters(params, {"load_mass": 200.0}) is not first
+    urdf.write_text(heavier)
+    edited = CraneModel.from_parameters(params)
+    assert edited is not first and edited.load_mass == pytest.approx(150.0)
+    elsewhere = tmp_path / "other"
+    elsewhere.mkdir()
+    (elsewhere / "crane.urdf").write_text(shipped)  # the same size as the edited file
+    stamp = urdf.stat().st_mtime_ns
+    os.utime(
+        elsewhere / "crane.urdf", ns=(stamp, stamp)
+    )  # and the same time: only the path differs
+    monkeypatch.chdir(tmp_path)
+    relative = CraneParameters(urdf="crane.urdf")
+    here = CraneModel.from_parameters(relative)
+    monkeypatch.chdir(elsewhere)
+    there = CraneModel.from_parameters(relative)
+    assert here.load_mass == pytest.approx(150.0)
+    assert there is not here and there.load_mass == pytest.approx(100.0)

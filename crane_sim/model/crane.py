@@ -196,9 +196,10 @@ def _crane_model(
     params: CraneParameters,
     overrides: tuple[tuple[str, float], ...],
     table: str,
-    stamp: tuple[int, int],
+    stamp: tuple[str, int, int],
 ) -> CraneModel:
-    """:meth:`CraneModel.from_parameters` memoised; ``stamp`` is the URDF's (mtime, size)."""
+    """:meth:`CraneModel.from_parameters` memoised; ``stamp`` is the URDF's (resolved path,
+    mtime, size): a relative path read from another folder is another file."""
     return cls._build_crane(params, dict(overrides), table)
 
 
@@ -242,8 +243,9 @@ class CraneModel:
         params = params or CraneParameters()
         key = (params, tuple(sorted((overrides or {}).items())), table)
         try:
-            info = Path(params.urdf).stat()
-            return _crane_model(cls, *key, (info.st_mtime_ns, info.st_size))
+            urdf = Path(params.urdf).resolve()
+            info = urdf.stat()
+            return _crane_model(cls, *key, (str(urdf), info.st_mtime_ns, info.st_size))
         except (OSError, TypeError):  # no file, or unhashable overrides: the checks will say
             return cls._build_crane(params, overrides, table)
 
