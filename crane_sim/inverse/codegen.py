@@ -39,6 +39,9 @@ CFLAGS = ("-O1", "-fPIC", "-std=c99")
 """Compile flags of every source. -O1: the generated code is straight-line arithmetic, which -O2
 does not make faster (measured: the stepper and the forward dynamics within noise, bit-identical
 results) while it takes 1.6x as long to compile."""
+DRIVER_CFLAGS = ("-O2",)
+"""Added for the hand-written drivers (the Newton loops, LU, the flat track), whose loops -O2 does
+speed up (the flat track 35 % faster, measured), after CFLAGS."""
 NO_COMPILE_ENV = "CRANE_SIM_NO_COMPILE"
 """Set (non-empty) to use the Python fallbacks instead of compiled code."""
 
@@ -87,14 +90,20 @@ def _write_atomic(path: Path, data: bytes) -> None:
 
 
 def _compile(
-    sources: Sequence[Path], target: Path, compiler: str, includes: Sequence[Path]
+    sources: Sequence[Path],
+    target: Path,
+    compiler: str,
+    includes: Sequence[Path],
+    drivers: Sequence[Path] = (),
 ) -> None:
-    """Compile ``sources`` (in parallel, one process per core) and link the shared library ``target``.
+    """Compile ``sources`` (in parallel, one process per core) and link the shared library ``target``;
+    those among ``drivers`` with :data:`DRIVER_CFLAGS` too.
 
     Raises BuildError if a step fails.
     """
     flags = [*CFLAGS, *(f"-I{d}" for d in includes)]
-    jobs = [([compiler, *flags, "-c", str(src), "-o", f"{target}.{k}.o"], f"{target}.{k}.o")
+    jobs = [([compiler, *flags, *(DRIVER_CFLAGS if src in drivers else ()), "-c", str(src),
+              "-o", f"{target}.{k}.o"], f"{target}.{k}.o")
             for k, src in enumerate(sources)]  # fmt: skip
     running: list[tuple[list[str], subprocess.Popen]] = []
     try:
@@ -174,7 +183,8 @@ def _casadi_version() -> str:
 def library_key(name: str, key_parts: Iterable[str], sources: Iterable[Path], compiler: str) -> str:
     """Hash of everything that determines a library's code and its build."""
     digest = hashlib.sha256()
-    for part in (name, *key_parts, compiler, *CFLAGS, _casadi_version(), sys.platform):
+    for part in (name, *key_parts, compiler, *CFLAGS, *DRIVER_CFLAGS, _casadi_version(),
+                 sys.platform):  # fmt: skip
         digest.update(part.encode() + b"\0")
     for path in sorted(sources):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -272,7 +282,7 @@ def _build(
         sources += [p for p in drivers if p.suffix == ".c"]
         built = Path(tmp) / target.name
         includes = sorted({p.parent for p in drivers})
-        _compile(sources, built, compiler, includes)
+        _compile(sources, built, compiler, includes, drivers)
         lib = _check_loadable(built, symbols)  # a broken build must not reach the cache
         checksum = _checksum_line(built)
         os.replace(built, target)  # the loaded mapping follows the file (same inode)
