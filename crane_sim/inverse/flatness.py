@@ -27,6 +27,7 @@ import numpy as np
 from crane_sim.inverse.feasibility import check_motion, check_tension
 from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.crane import CraneModel
+from crane_sim.model.system import ServoSystem, per_system
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,14 @@ def _signed_tension(
     """m ‖a‖, negative where a points down (the rope would have to push)."""
     up = -g[:, 0] / np.linalg.norm(g)
     return load_mass * norm * np.sign(up @ acc)
+
+
+@per_system
+def _input_map(system: ServoSystem) -> np.ndarray:
+    """(Bᵀ)⁺, the least-squares map from generalized forces to the inputs (read-only)."""
+    inverse = np.linalg.pinv(system.actuation.T)
+    inverse.flags.writeable = False
+    return inverse
 
 
 class FlatnessSolver:
@@ -150,6 +159,6 @@ class FlatnessSolver:
         τ − Bᵀu that no input drives, which vanish for an exact motion (2, N)."""
         crane = self.crane
         actuation = crane.system.actuation
-        u = np.linalg.pinv(actuation.T) @ tau  # least squares: the swing rows are the residual
+        u = _input_map(crane.system) @ tau  # least squares: the swing rows are the residual
         swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]
         return u, crane.to_paper(tau - actuation.T @ u)[swings]

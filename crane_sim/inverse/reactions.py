@@ -20,6 +20,7 @@ import numpy as np
 
 from crane_sim.inverse.servo import RopeSupport
 from crane_sim.model.crane import CraneModel
+from crane_sim.model.kinematics import cross_matrix
 
 
 def constraint_reactions(
@@ -34,14 +35,14 @@ def constraint_reactions(
     ``load_acceleration`` is γ̈ (3, N); ``load_force`` the external force on the load (3, N).
     """
     gravity = crane.gravity_vector[:, None]
-    force = np.zeros_like(load_acceleration) if load_force is None else load_force
+    load = crane.load_mass * (gravity - load_acceleration)
+    if load_force is not None:
+        load += load_force
     rope = support.rope
-    mass = crane.load_mass
-    tension = np.einsum("in,in->n", rope, mass * gravity + force - mass * load_acceleration)
+    tension = np.einsum("in,in->n", rope, load)
     reaction = crane.trolley_mass * (support.trolley_acceleration - gravity) - tension * rope
-    up = -gravity / np.linalg.norm(gravity)
-    normal = np.cross(up, support.travel, axis=0)
-    normal /= np.linalg.norm(normal, axis=0)
+    up = -gravity[:, 0] / np.linalg.norm(gravity)
+    normal = cross_matrix(up) @ support.travel  # ẑ_up × a, one 3 × 3 product for all samples
+    normal /= np.sqrt(np.einsum("in,in->n", normal, normal))
     side = -np.einsum("in,in->n", normal, reaction)
-    vertical = np.einsum("in,in->n", np.broadcast_to(up, reaction.shape), reaction)
-    return np.array([side, vertical, tension])
+    return np.array([side, up @ reaction, tension])

@@ -29,7 +29,7 @@ import pinocchio as pin
 from crane_sim.errors import InfeasibleMotionError
 from crane_sim.model.structure import joint_kind_and_axis
 
-__all__ = ["RopeKinematics", "TrackedPoses"]
+__all__ = ["RopeKinematics", "TrackedPoses", "cross_matrix"]
 
 NEWTON_TOL = 1e-14
 """Newton stops when every update is below this, relative to (1 + |q_i|)."""
@@ -73,7 +73,8 @@ def _apply(columns: np.ndarray, v: np.ndarray) -> np.ndarray:
     return sum(columns[:, :, j] * v[j][:, None] for j in range(v.shape[0]))
 
 
-def _skew(a: np.ndarray) -> np.ndarray:
+def cross_matrix(a: np.ndarray) -> np.ndarray:
+    """[a]×, the 3 × 3 matrix with [a]× b = a × b."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
@@ -116,7 +117,7 @@ class _Chain:
             kind, axis = joint_kind_and_axis(model.joints[i])
             self.revolute.append(kind == "revolute")
             self.axes.append(axis)
-            self.skews.append(_skew(axis))
+            self.skews.append(cross_matrix(axis))
             placement = model.jointPlacements[i]
             self.placements.append((placement.rotation.copy(), placement.translation.copy()))
 

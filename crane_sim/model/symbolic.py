@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from crane_sim.model.kinematics import cross_matrix
 from crane_sim.model.structure import (
     ModelStructure,
     joint_kind_and_axis,
@@ -32,10 +33,6 @@ from crane_sim.model.structure import (
     parameter_values,
 )
 from crane_sim.model.system import ServoSystem
-
-
-def _skew(a: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 @dataclass(frozen=True)
@@ -131,7 +128,7 @@ def symbolic_dynamics(system: ServoSystem, parametric: bool = False) -> Symbolic
         qi = q[joint.idx_q]
         jac_w = ca.SX(angular_jacobians[parent])
         if kind == "revolute":
-            skew = _skew(axis)
+            skew = cross_matrix(axis)
             rot = rot @ (ca.SX.eye(3) + ca.sin(qi) * skew + (1 - ca.cos(qi)) * (skew @ skew))
             jac_w[:, joint.idx_v] = jac_w[:, joint.idx_v] + rot @ axis
         else:
