@@ -490,7 +490,7 @@ def _cmd_validate(args: argparse.Namespace, out: TextIO) -> int:
     from crane_sim.runner import preflight
 
     scenario = _load(args)
-    preflight(scenario, every_sample=True)
+    preflight(scenario)
     description = f" — {scenario.description}" if scenario.description else ""
     print(f"OK: {scenario.name}{description}", file=out)
     print(_crane_line(scenario), file=out)

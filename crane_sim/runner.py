@@ -16,7 +16,7 @@ from crane_sim.checks import show
 from crane_sim.control.compiled_loop import simulate
 from crane_sim.control.hybrid import ClosedLoopError, ClosedLoopResult, Gains, HybridController
 from crane_sim.control.plant import Plant
-from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError
+from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError, SolverError
 from crane_sim.inverse.feasibility import check_motion, check_tension
 from crane_sim.inverse.flatness import FlatnessSolver, rope_tension
 from crane_sim.inverse.reactions import constraint_reactions
@@ -107,51 +107,45 @@ def limit_report(
     return check_limits(limits, t, u, crane.to_pin(dq), swing, tension)
 
 
-PREFLIGHT_STEP = 0.05
-"""[s] The preflight solves the closed form's poses this far apart (the rope's tension at every
-sample; where a pose fails, every sample, to name the first time): the DAE's own motion is checked
-at every sample after its solve."""
-
-
 def preflight(
     scenario: Scenario,
     crane: CraneModel | None = None,
     path: tuple[np.ndarray, np.ndarray] | None = None,
-    every_sample: bool = False,
 ) -> None:
-    """Can the crane follow the path at all? The closed form answers exactly and fast.
+    """Can the crane follow the path at all? The closed form answers exactly, at every sample.
 
-    ``path`` is the scenario's (t, reference) when the caller has it already. The poses are
-    solved :data:`PREFLIGHT_STEP` apart, or with ``every_sample`` at every sample (``crane-sim
-    validate``: no DAE run checks the motion after it).
+    ``path`` is the scenario's (t, reference) when the caller has it already. ``crane-sim
+    validate`` asks it first; a DAE run asks it when its solve or the check of its motion fails,
+    so that the message names what the closed form finds (a DAE only says where its Newton
+    stopped), and a run that succeeds does not pay for it.
     Raises InfeasibleMotionError naming the first time of a slack rope, a load above the girder
-    or a coordinate outside its joint limits, before any DAE solver can diverge on such a path.
+    or a coordinate outside its joint limits, or a plant starting outside its joint limits.
     """
     crane = crane or CraneModel.from_parameters(scenario.crane)
     resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
     t, reference = path if path is not None else reference_path(scenario)
-    check_tension(t, rope_tension(crane.gravity_vector, crane.load_mass, reference))
-    stride = 1 if every_sample else max(1, round(PREFLIGHT_STEP / scenario.solver.dt))
-    coarse = np.unique(np.r_[0 : t.size : stride, t.size - 1])
-    flat = FlatnessSolver(crane)
-    try:
-        flat.motion(t[coarse], reference[:, :, coarse])
-    except InfeasibleMotionError:  # at every sample: the first time exactly
-        flat.motion(t, reference)
-    if scenario.plant is not None:
-        real = plant_crane(scenario)
-        q0 = plant_start(scenario, real, reference)
-        model = real.system.model
-        outside = np.flatnonzero((q0 < model.lowerPositionLimit) | (q0 > model.upperPositionLimit))
-        if outside.size:
-            i = outside[0]
-            raise InfeasibleMotionError(
-                f"the plant starts outside its joint limits (plant.initial_offset = "
-                f"{list(scenario.plant.initial_offset)}): {real.system.coordinate_names[i]} = "
-                f"{q0[i]:.4g} outside [{model.lowerPositionLimit[i]:.4g}, "
-                f"{model.upperPositionLimit[i]:.4g}]",
-                time=0.0,
-            )
+    FlatnessSolver(crane).motion(t, reference)
+    check_plant_start(scenario, reference)
+
+
+def check_plant_start(scenario: Scenario, reference: np.ndarray) -> None:
+    """Raise InfeasibleMotionError if the plant's rest state at γ_d(0) + plant.initial_offset
+    is outside its joint limits (nothing to check without a [plant])."""
+    if scenario.plant is None:
+        return
+    real = plant_crane(scenario)
+    q0 = plant_start(scenario, real, reference)
+    model = real.system.model
+    outside = np.flatnonzero((q0 < model.lowerPositionLimit) | (q0 > model.upperPositionLimit))
+    if outside.size:
+        i = outside[0]
+        raise InfeasibleMotionError(
+            f"the plant starts outside its joint limits (plant.initial_offset = "
+            f"{list(scenario.plant.initial_offset)}): {real.system.coordinate_names[i]} = "
+            f"{q0[i]:.4g} outside [{model.lowerPositionLimit[i]:.4g}, "
+            f"{model.upperPositionLimit[i]:.4g}]",
+            time=0.0,
+        )
 
 
 def plant_start(scenario: Scenario, crane: CraneModel, reference: np.ndarray) -> np.ndarray:
@@ -162,52 +156,94 @@ def plant_start(scenario: Scenario, crane: CraneModel, reference: np.ndarray) ->
 
 
 def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> InverseSolution:
-    """Feedforward q, u along the scenario's path by its solver method ("flat" or "bdf1".."bdf5")."""
+    """Feedforward q, u along the scenario's path by its solver method ("flat" or "bdf1".."bdf5").
+
+    A DAE run checks up front what the closed form needs no poses for (a slack rope, the plant's
+    start, the names in [limits]); where its solve or the check of its motion fails, the
+    :func:`preflight` names what the closed form finds (the first time out of reach, ...).
+    """
     crane = crane or CraneModel.from_parameters(scenario.crane)
-    solver_spec = scenario.solver
     t, reference = reference_path(scenario)
-    equations = ServoEquations(crane.system)
     start = time.perf_counter()
-    if solver_spec.method == "flat":
-        flat = FlatnessSolver(crane)
-        q, dq, ddq, _ = flat.motion(t, reference)
-        q_pin, dq_pin = crane.to_pin(q), crane.to_pin(dq)
-        tau, along, support = equations.motion_report(q_pin, dq_pin, crane.to_pin(ddq))
-        u, unactuated = flat.inputs(tau)
-        stats: dict[str, Any] = {"max_unactuated_residual": float(np.abs(unactuated).max())}
+    if scenario.solver.method == "flat":
+        motion = _closed_form_motion(crane, t, reference)
+        reactions = _checked_reactions(crane, t, motion)
     else:
-        preflight(scenario, crane, (t, reference))
-        options = ServoOptions(
-            order=solver_spec.bdf_order, dt=solver_spec.dt, tol=solver_spec.tol,
-            max_iter=solver_spec.max_iter,
-        )  # fmt: skip
-        result = ServoSolver(crane.system, options, equations).solve(t, reference[0], reference[2])
-        q, dq, u = crane.to_paper(result.q), crane.to_paper(result.v), result.u
-        stats = {
-            "backend": result.backend,
-            "newton_iterations_mean": float(result.iterations.mean()),
-            "newton_iterations_max": int(result.iterations.max()),
-            "stepper_wall_time_s": result.wall_time,
-        }
-        # the dynamic acceleration M⁻¹(Bᵀu − h − d v) of the solver's state
-        along = equations.evaluate_along(result.q, result.v, u)
-        ddq = crane.to_paper(along["acceleration"])
-        support = equations.rope_support(result.q, result.v, along["acceleration"])
-    reactions = constraint_reactions(crane, support, along["output_acceleration"])
-    check_motion(crane, t, q, reactions[2])
-    stats["partition_condition_max"] = check_partition(t, along["W_condition"])
-    solve_time = time.perf_counter() - start
-    stats.update(
-        method=solver_spec.method,
-        dt=solver_spec.dt,
+        resolve_limits(scenario.limits, crane.system)  # the limits name its inputs and joints
+        check_tension(t, rope_tension(crane.gravity_vector, crane.load_mass, reference))
+        check_plant_start(scenario, reference)
+        try:
+            motion = _dae_motion(scenario, crane, t, reference)
+            reactions = _checked_reactions(crane, t, motion)
+        except (SolverError, InfeasibleMotionError):
+            preflight(scenario, crane, (t, reference))
+            raise
+    motion.stats.update(
+        method=scenario.solver.method,
+        dt=scenario.solver.dt,
         steps=int(t.size - 1),
-        solve_wall_time_s=solve_time,
+        solve_wall_time_s=time.perf_counter() - start,
     )
     return InverseSolution(
-        t=t, reference=reference, q=q, dq=dq, ddq=ddq, u=u, load=along["output"],
-        reactions=reactions, support=support, singular_values=along["singular_values"],
-        stats=stats, crane=crane,
+        t=t, reference=reference, q=motion.q, dq=motion.dq, ddq=motion.ddq, u=motion.u,
+        load=motion.along["output"], reactions=reactions, support=motion.support,
+        singular_values=motion.along["singular_values"], stats=motion.stats, crane=crane,
     )  # fmt: skip
+
+
+@dataclass
+class _Motion:
+    """A solver's motion (crane order), its diagnostics (evaluate_along's keys), rope support and
+    statistics, before the checks of :func:`_checked_reactions`."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    u: np.ndarray
+    along: dict[str, np.ndarray]
+    support: RopeSupport
+    stats: dict[str, Any]
+
+
+def _closed_form_motion(crane: CraneModel, t: np.ndarray, reference: np.ndarray) -> _Motion:
+    """The closed form's motion and u, its diagnostics from one compiled pass."""
+    flat = FlatnessSolver(crane)
+    q, dq, ddq, _ = flat.motion(t, reference)
+    tau, along, support = ServoEquations(crane.system).motion_report(
+        crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
+    )
+    u, unactuated = flat.inputs(tau)
+    stats = {"max_unactuated_residual": float(np.abs(unactuated).max())}
+    return _Motion(q, dq, ddq, u, along, support, stats)
+
+
+def _dae_motion(
+    scenario: Scenario, crane: CraneModel, t: np.ndarray, reference: np.ndarray
+) -> _Motion:
+    """The BDF solution of (5.1) and its diagnostics, q̈ the dynamic M⁻¹(Bᵀu − h − d v)."""
+    spec = scenario.solver
+    options = ServoOptions(order=spec.bdf_order, dt=spec.dt, tol=spec.tol, max_iter=spec.max_iter)
+    equations = ServoEquations(crane.system)
+    result = ServoSolver(crane.system, options, equations).solve(t, reference[0], reference[2])
+    along = equations.evaluate_along(result.q, result.v, result.u)
+    support = equations.rope_support(result.q, result.v, along["acceleration"])
+    stats = {
+        "backend": result.backend,
+        "newton_iterations_mean": float(result.iterations.mean()),
+        "newton_iterations_max": int(result.iterations.max()),
+        "stepper_wall_time_s": result.wall_time,
+    }
+    q, dq, ddq = (crane.to_paper(x) for x in (result.q, result.v, along["acceleration"]))
+    return _Motion(q, dq, ddq, result.u, along, support, stats)
+
+
+def _checked_reactions(crane: CraneModel, t: np.ndarray, motion: _Motion) -> np.ndarray:
+    """λ̄ of (2.10) along the motion; raises where the motion is impossible (slack rope, out of
+    reach) or W singular, and records W's largest condition number."""
+    reactions = constraint_reactions(crane, motion.support, motion.along["output_acceleration"])
+    check_motion(crane, t, motion.q, reactions[2])
+    motion.stats["partition_condition_max"] = check_partition(t, motion.along["W_condition"])
+    return reactions
 
 
 def _finite_extreme(values: np.ndarray, extreme) -> float | None:

@@ -62,8 +62,8 @@ def test_target_beyond_the_girder_is_out_of_reach(method: str) -> None:
 
 
 def test_the_preflight_names_the_first_sample_out_of_reach() -> None:
-    """The preflight solves the closed form's poses 50 ms apart, and where one fails at every
-    sample: it names the first failing sample (14.51 s, between the coarse 14.50 and 14.55)."""
+    """A DAE run whose load leaves the crane's reach: where the check of its motion fails, the
+    closed form (at every sample) names the first sample out of reach."""
     far = scenario_with({"kind": "line", "start": [5, 0, -5], "target": [11, 0, -5]}, "bdf1")
     t, reference = reference_path(far)
     with pytest.raises(InfeasibleMotionError) as every_sample:
@@ -71,6 +71,17 @@ def test_the_preflight_names_the_first_sample_out_of_reach() -> None:
     with pytest.raises(InfeasibleMotionError, match=r"out of reach at t = 14\.51 s") as preflight:
         run(far)
     assert preflight.value.time == every_sample.value.time == pytest.approx(14.51)
+
+
+def test_a_dae_run_that_succeeds_does_not_ask_the_closed_form(monkeypatch) -> None:
+    """The preflight's closed form runs only where the DAE's solve or its check fails."""
+
+    def no_closed_form(*_args, **_kwargs):
+        raise AssertionError("the closed form was solved")
+
+    monkeypatch.setattr(FlatnessSolver, "motion", no_closed_form)
+    results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="bdf2"))
+    assert results.summary["errors"]["max_constraint_violation_m"] < 1e-9
 
 
 def test_swing_beyond_the_limit_is_reported() -> None:
