@@ -1,0 +1,71 @@
+"""Batched ticks (crane_sim.io.batched_ticks) draw the image matplotlib's own ticks draw."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
+
+from crane_sim.io.batched_ticks import batch_ticks
+from crane_sim.io.plots import style_axes
+
+SAME_PIXEL = 12
+"""Largest difference of a pixel's channel [0-255]: antialiasing of the grid, not a moved label."""
+
+
+def _time_panel(ax: Any) -> None:
+    t = np.linspace(0.0, 20.0, 201)
+    ax.plot(t, -99.0 + np.sin(t), label="M_w")
+    ax.axhline(-98.2, linestyle="--")
+    ax.set_xlim(0.0, 20.0)
+    style_axes(ax, "t [s]", r"$M_w$ [N·m]")
+
+
+def _equal_aspect(ax: Any) -> None:
+    ax.plot([-2.0, 5.0], [2.0, 0.0], "o-")
+    ax.set_aspect("equal", adjustable="datalim")  # the limits move at draw time
+    style_axes(ax, "x [m]", "y [m]", "top view")
+
+
+def _offset(ax: Any) -> None:
+    ax.plot([0.0, 1.0], [1000.0, 1000.001])  # an offset text "+1e3": left to matplotlib
+    style_axes(ax, "t [s]", "F [N]")
+
+
+def _log(ax: Any) -> None:
+    ax.semilogy([1.0, 2.0, 3.0], [1.0, 10.0, 1000.0])  # minor ticks: left to matplotlib
+    style_axes(ax, "t [s]", "cond W")
+
+
+def _render(build: Callable[[Any], None], batched: bool) -> tuple[np.ndarray, Any]:
+    fig = Figure(figsize=(4.0, 2.5), dpi=100)
+    ax = fig.add_subplot()
+    fig.subplots_adjust(left=0.25, bottom=0.25)
+    build(ax)
+    canvas = FigureCanvasAgg(fig)
+    if batched:
+        batch_ticks(fig, canvas.get_renderer())
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].astype(int), ax
+
+
+@pytest.mark.parametrize(
+    ("build", "batched_axes"),
+    [(_time_panel, "xy"), (_equal_aspect, "xy"), (_offset, "x"), (_log, "x")],
+)
+def test_batched_ticks_draw_the_same_image(build: Callable[[Any], None], batched_axes: str) -> None:
+    own, _ = _render(build, batched=False)
+    batched, ax = _render(build, batched=True)
+    drawn_by_batch = {
+        name
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis))
+        if isinstance(axis.get_major_locator(), NullLocator)
+    }
+    assert drawn_by_batch == set(batched_axes)
+    assert own.shape == batched.shape
+    assert np.abs(own - batched).max() <= SAME_PIXEL
