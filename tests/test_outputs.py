@@ -53,6 +53,24 @@ def check_png(path: Path) -> None:
     assert path.stat().st_size > MIN_PNG_BYTES, (path, path.stat().st_size)
 
 
+def test_write_png_round_trip(tmp_path: Path) -> None:
+    """write_png: the pixels read back by Pillow, RGB when every pixel is opaque, else RGBA."""
+    from PIL import Image
+
+    from crane_sim.io.png import write_png
+
+    rgba = np.random.default_rng(0).integers(0, 256, (37, 53, 4)).astype(np.uint8)
+    with Image.open(write_png(tmp_path / "a.png", rgba)) as image:
+        assert image.mode == "RGBA"
+        np.testing.assert_array_equal(np.asarray(image), rgba)
+    rgba[..., 3] = 255
+    with Image.open(write_png(tmp_path / "b.png", rgba)) as image:
+        assert image.mode == "RGB"
+        np.testing.assert_array_equal(np.asarray(image), rgba[..., :3])
+    with pytest.raises(ValueError, match="height, width, 4"):
+        write_png(tmp_path / "c.png", rgba[..., 0])
+
+
 def test_maneuver1_magnitudes(results: Results) -> None:
     """The figures show the paper's Fig. 5 values (guards against sign or unit slips upstream)."""
     assert np.degrees(results["phi"][[0, -1]]) == pytest.approx([0.0, 135.0], abs=1e-6)

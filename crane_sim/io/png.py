@@ -37,7 +37,7 @@ def write_png(path: Path, rgba: np.ndarray) -> Path:
     rows = np.zeros((height, 1 + width * channels), dtype=np.uint8)  # column 0: filter type 0
     rows[:, 1:] = image.reshape(height, -1)
     header = struct.pack(">IIBBBBB", width, height, 8, _COLOR_TYPES[channels], 0, 0, 0)
-    data = zlib.compress(rows.tobytes(), PNG_COMPRESSION)
+    data = zlib.compress(rows, PNG_COMPRESSION)  # the array itself: no copy to bytes
     Path(path).write_bytes(
         _SIGNATURE + _chunk(b"IHDR", header) + _chunk(b"IDAT", data) + _chunk(b"IEND", b"")
     )
