@@ -256,12 +256,16 @@ def _finite_extreme(values: np.ndarray, extreme) -> float | None:
 
 
 def _input_figures(names: tuple[str, ...], u: np.ndarray) -> dict[str, float | None]:
-    """Per input: peak |u|, and its range (M_w's range shows the load the winch holds)."""
+    """Per input: peak |u|, and its range (M_w's range shows the load the winch holds), of the
+    finite samples (None for an input without any)."""
+    finite = np.isfinite(u)
+    low = np.where(finite, u, np.inf).min(axis=1)
+    high = np.where(finite, u, -np.inf).max(axis=1)
     out: dict[str, float | None] = {}
-    for name, row in zip(names, u, strict=True):
-        out[f"peak_abs_{name}"] = _finite_extreme(np.abs(row), np.max)
-        out[f"{name}_min"] = _finite_extreme(row, np.min)
-        out[f"{name}_max"] = _finite_extreme(row, np.max)
+    for name, seen, lo, hi in zip(names, finite.any(axis=1), low, high, strict=True):
+        out[f"peak_abs_{name}"] = float(max(hi, -lo)) if seen else None
+        out[f"{name}_min"] = float(lo) if seen else None
+        out[f"{name}_max"] = float(hi) if seen else None
     return out
 
 

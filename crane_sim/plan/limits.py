@@ -258,6 +258,21 @@ def limit_values(
     return np.asarray(swing if limit.key == "max_swing" else tension)
 
 
+def _bounded_values(
+    limit: Limit, u: np.ndarray, dq: np.ndarray, swing: np.ndarray, tension: np.ndarray
+) -> np.ndarray:
+    """What ``limit`` bounds: |u_i|, |q̇_i|, the swing or the tension, (N,)."""
+    values = limit_values(limit, u, dq, swing, tension)
+    return np.abs(values) if limit.key.startswith(("inputs.", "speeds.")) else values
+
+
+def _use(limit: Limit, peak: float) -> float | None:
+    """peak / bound of an upper bound, bound / peak of a lower one (None where the peak is <= 0)."""
+    if not limit.is_lower:
+        return peak / limit.bound
+    return limit.bound / peak if peak > 0 else None
+
+
 def check_limits(
     limits: tuple[Limit, ...],
     t: np.ndarray,
@@ -276,22 +291,23 @@ def check_limits(
     """
     checks: dict[str, dict[str, Any]] = {}
     first: dict[str, Any] | None = None
-    for limit in limits:
-        values = limit_values(limit, u, dq, swing, tension)
-        if limit.key.startswith(("inputs.", "speeds.")):
-            values = np.abs(values)
-        finite = np.isfinite(values)
-        if not finite.any():
+    if not limits:
+        return LimitReport(checks=checks, first_violation=first)
+    # every bounded quantity as one row, a lower bound negated so that all read "value <= bound"
+    sign = np.array([-1.0 if limit.is_lower else 1.0 for limit in limits])[:, None]
+    values = np.array([_bounded_values(limit, u, dq, swing, tension) for limit in limits])
+    bounds = np.array([limit.bound for limit in limits])[:, None]
+    signed = np.where(np.isfinite(values), sign * values, -np.inf)
+    peaks = signed.max(axis=1)
+    over = signed > sign * bounds
+    exceeded_any, exceeded_first = over.any(axis=1), over.argmax(axis=1)
+    for k, limit in enumerate(limits):
+        if peaks[k] == -np.inf:  # no finite sample
             continue
-        if limit.is_lower:
-            peak = float(values[finite].min())
-            use = limit.bound / peak if peak > 0 else None
-            exceeded = np.flatnonzero(finite & (values < limit.bound))
-        else:
-            peak = float(values[finite].max())
-            use = peak / limit.bound
-            exceeded = np.flatnonzero(finite & (values > limit.bound))
-        when = float(t[exceeded[0]]) if exceeded.size else None
+        peak = float(sign[k, 0] * peaks[k])
+        use = _use(limit, peak)
+        index = int(exceeded_first[k]) if exceeded_any[k] else None
+        when = None if index is None else float(t[index])
         checks[limit.key] = {
             "limit": limit.bound,
             "unit": limit.unit,
@@ -304,7 +320,7 @@ def check_limits(
             first = {
                 "limit": limit.key,
                 "time_s": when,
-                "value": float(values[exceeded[0]]),
+                "value": float(values[k, index]),
                 "bound": limit.bound,
                 "unit": limit.unit,
             }
