@@ -133,7 +133,7 @@ class FlatnessSolver:
         poses = equations.kernels.track(
             t, target, rates, accelerations, start, equations.parameters
         )
-        if poses is None or not kinematics.inside(poses.q).all():
+        if poses is None or not kinematics.all_inside(poses.q):
             # nothing compiled, no pose or one out of reach: numpy finds it or words why
             poses = kinematics.track(t, target, rates, accelerations, start)
         q, dq, ddq = (crane.to_paper(x) for x in (poses.q, poses.dq, poses.ddq))

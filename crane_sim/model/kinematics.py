@@ -412,6 +412,14 @@ class RopeKinematics:
         """Which poses q (n, N) keep every coordinate within its joint limits."""
         return np.all((q >= self._lower) & (q <= self._upper), axis=0)
 
+    def all_inside(self, q: np.ndarray) -> bool:
+        """Whether every pose q (n, N) keeps every coordinate within its joint limits (False
+        where one is NaN): each coordinate's extremes against its limits."""
+        return bool(
+            np.all(q.min(axis=1) >= self._lower[:, 0])
+            and np.all(q.max(axis=1) <= self._upper[:, 0])
+        )
+
     def track(
         self,
         t: np.ndarray,
