@@ -208,12 +208,11 @@ class _Motion:
 def _closed_form_motion(crane: CraneModel, t: np.ndarray, reference: np.ndarray) -> _Motion:
     """The closed form's motion and u, its diagnostics from one compiled pass."""
     flat = FlatnessSolver(crane)
-    q, dq, ddq, _ = flat.motion(t, reference)
-    tau, along, support = ServoEquations(crane.system).motion_report(
-        crane.to_pin(q), crane.to_pin(dq), crane.to_pin(ddq)
-    )
+    poses, _ = flat.poses(t, reference)
+    tau, along, support = ServoEquations(crane.system).motion_report(poses.q, poses.dq, poses.ddq)
     u, unactuated = flat.inputs(tau)
     stats = {"max_unactuated_residual": float(np.abs(unactuated).max())}
+    q, dq, ddq = (crane.to_paper(x) for x in (poses.q, poses.dq, poses.ddq))
     return _Motion(q, dq, ddq, u, along, support, stats)
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from crane_sim.inverse.feasibility import check_motion, check_tension
 from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.crane import CraneModel
+from crane_sim.model.kinematics import TrackedPoses
 from crane_sim.model.system import ServoSystem, per_system
 
 
@@ -118,6 +119,15 @@ class FlatnessSolver:
         Raises InfeasibleMotionError naming the first time of a slack rope or an unreachable pose.
         """
         crane = self.crane
+        poses, tension = self.poses(t, reference, force)
+        q, dq, ddq = (crane.to_paper(x) for x in (poses.q, poses.dq, poses.ddq))
+        return q, dq, ddq, tension
+
+    def poses(
+        self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None
+    ) -> tuple[TrackedPoses, np.ndarray]:
+        """:meth:`motion` in Pinocchio order (the compiled kernels' own), checked the same way."""
+        crane = self.crane
         t = np.asarray(t, dtype=float)
         rope, rope_rate, rope_acc, tension = rope_from_load(
             crane.gravity_vector, crane.load_mass, reference, force
@@ -136,9 +146,8 @@ class FlatnessSolver:
         if poses is None or not kinematics.all_inside(poses.q):
             # nothing compiled, no pose or one out of reach: numpy finds it or words why
             poses = kinematics.track(t, target, rates, accelerations, start)
-        q, dq, ddq = (crane.to_paper(x) for x in (poses.q, poses.dq, poses.ddq))
-        check_motion(crane, t, q, tension)
-        return q, dq, ddq, tension
+        check_motion(crane, t, crane.to_paper(poses.q), tension)
+        return poses, tension
 
     def solve(
         self, t: np.ndarray, reference: np.ndarray, force: np.ndarray | None = None
