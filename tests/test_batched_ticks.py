@@ -42,6 +42,11 @@ def _log(ax: Any) -> None:
     style_axes(ax, "t [s]", "cond W")
 
 
+def _label_right(ax: Any) -> None:
+    _time_panel(ax)
+    ax.yaxis.set_label_position("right")  # left to matplotlib, which places it by the far spine
+
+
 def _render(build: Callable[[Any], None], batched: bool) -> tuple[np.ndarray, Any]:
     fig = Figure(figsize=(4.0, 2.5), dpi=100)
     ax = fig.add_subplot()
@@ -56,7 +61,7 @@ def _render(build: Callable[[Any], None], batched: bool) -> tuple[np.ndarray, An
 
 @pytest.mark.parametrize(
     ("build", "batched_axes"),
-    [(_time_panel, "xy"), (_equal_aspect, "xy"), (_offset, "x"), (_log, "x")],
+    [(_time_panel, "xy"), (_equal_aspect, "xy"), (_offset, "x"), (_log, "x"), (_label_right, "x")],
 )
 def test_batched_ticks_draw_the_same_image(build: Callable[[Any], None], batched_axes: str) -> None:
     own, _ = _render(build, batched=False)

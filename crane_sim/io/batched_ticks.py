@@ -12,7 +12,8 @@ figure is rendered, :func:`batch_ticks` replaces them on each plain 2D axis with
 at the locations and with the labels of the axis' own locator and formatter, and places the axis
 label where matplotlib would (beyond the tick labels' extent by the label pad). The figure shows
 the same ticks, grid and labels in the same places. An axis that is not linear, has minor ticks,
-ticks on the far side, rotated labels or an offset text ("1e-5") is left to matplotlib.
+ticks or its label on the far side, rotated labels or an offset text ("1e-5") is left to
+matplotlib.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ def _batchable(axis: Axis) -> bool:
         and not tick.tick2line.get_visible()
         and not tick.label2.get_visible()
         and tick.label1.get_rotation() == 0.0
+        and axis.get_label_position() in ("bottom", "left")
     )
 
 
