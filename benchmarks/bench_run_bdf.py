@@ -36,7 +36,9 @@ def main() -> None:
         eq.stepper.run(BDF_COEFFICIENTS[1], solver.options.dt, ref, solver.newton_weights,
                        solver.options.tol, solver.options.max_iter, None, z, *hist)  # fmt: skip
 
-    times = interleaved({"run": lambda: crane_sim.run(scenario), "stepper": stepper_alone})
+    times = interleaved(
+        {"run": lambda: crane_sim.run(scenario), "stepper": stepper_alone}, repeats=31
+    )
     report(
         "run() bdf1, maneuver 1, dt = 0.01 (2000 steps), medians",
         ("crane_sim.run(maneuver1_cylindrical)", times["run"]),

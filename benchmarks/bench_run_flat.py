@@ -26,7 +26,7 @@ def main() -> None:
             "run": lambda: crane_sim.run(scenario),
             "numpy": lambda: numpy_closed_form(reference, constants),
         },
-        repeats=15,
+        repeats=51,
     )
     report(
         "run() flat, maneuver 1, 2001 samples, medians",

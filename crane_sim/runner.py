@@ -28,7 +28,7 @@ from crane_sim.inverse.servo import (
     check_partition,
 )
 from crane_sim.io.results import ERROR_COLUMNS, LOAD_COLUMNS, Results
-from crane_sim.io.scenario import PlantSpec, Scenario, time_grid
+from crane_sim.io.scenario import PlantSpec, Scenario
 from crane_sim.model.crane import CraneModel
 from crane_sim.plan.limits import LimitReport, check_limits, resolve_limits, swing_angle
 from crane_sim.plan.splines import TablePath
@@ -83,9 +83,7 @@ class InverseSolution:
 
 def reference_path(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """The time grid and γ_d with its derivatives (5, 3, N) of the scenario's load path."""
-    spec = scenario.trajectory
-    t = time_grid(spec.duration, scenario.solver.dt)
-    return t, spec.path().reference(t)
+    return scenario.trajectory.sampled(scenario.solver.dt)
 
 
 def _path_summary(scenario: Scenario) -> dict[str, Any]:

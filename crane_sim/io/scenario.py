@@ -195,6 +195,21 @@ class TrajectorySpec:
         """The load path (plan/paths.py, plan/splines.py) this table describes (made once)."""
         return self._path
 
+    def sampled(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """The time grid at ``dt`` (:func:`time_grid`) and γ_d with its derivatives (5, 3, N) on
+        it, computed once per Δt and shared (read-only)."""
+        samples = self._samples.get(dt)
+        if samples is None:
+            t = time_grid(self.duration, dt)
+            reference = self.path().reference(t)
+            t.flags.writeable = reference.flags.writeable = False
+            samples = self._samples[dt] = (t, reference)
+        return samples
+
+    @cached_property
+    def _samples(self) -> dict[float, tuple[np.ndarray, np.ndarray]]:
+        return {}
+
     @cached_property
     def _path(self):
         from crane_sim.plan.paths import make_path

@@ -11,6 +11,7 @@ the two is built from the joint *names*.
 from __future__ import annotations
 
 import functools
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -329,7 +330,16 @@ class CraneModel:
         return np.asarray(q)[self.coordinate_names.index(self.roles.hoist)] + self.roles.rope_offset
 
     def describe(self) -> dict[str, Any]:
-        """The model as summary.json records it: names, units, values and their sources, limits."""
+        """The model as summary.json records it: names, units, values and their sources, limits.
+
+        A fresh copy each call, of a description made once (the crane does not change)."""
+        return json.loads(self._description)
+
+    @functools.cached_property
+    def _description(self) -> str:
+        return json.dumps(self._describe())
+
+    def _describe(self) -> dict[str, Any]:
         model = self.system.model
         data = model.createData()
         pin.forwardKinematics(model, data, pin.neutral(model))
