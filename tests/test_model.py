@@ -157,32 +157,31 @@ def test_twin_follows_parameter_overrides() -> None:
 
 
 def test_a_crane_is_made_once_until_its_urdf_changes(tmp_path, monkeypatch) -> None:
-    """from_parameters is memoised by parameters, overrides and the URDF file (path, mtime,
-    size): the same scenario shares one crane, an edited URDF (or another file under the same
-    relative name) gives a new one with the file's new data."""
+    """from_parameters is memoised by parameters, overrides and the URDF file (its resolved path
+    and the hash of its bytes): the same scenario shares one crane; an edited URDF, even of the
+    same size and time stamp (a copy that keeps the time), gives a new one with the file's data,
+    and so does the same relative name read from another folder."""
     shipped = CraneParameters().urdf.read_text()
     heavier = shipped.replace('<mass value="100.0"/>', '<mass value="150.0"/>', 1)
-    assert heavier != shipped
+    assert heavier != shipped and len(heavier) == len(shipped)
     urdf = tmp_path / "crane.urdf"
     urdf.write_text(shipped)
     params = CraneParameters(urdf=urdf)
     first = CraneModel.from_parameters(params)
     assert CraneModel.from_parameters(params) is first
     assert CraneModel.from_parameters(params, {"load_mass": 200.0}) is not first
+    stamp = urdf.stat().st_mtime_ns
     urdf.write_text(heavier)
+    os.utime(urdf, ns=(stamp, stamp))  # the same size and time stamp, other bytes
     edited = CraneModel.from_parameters(params)
     assert edited is not first and edited.load_mass == pytest.approx(150.0)
     elsewhere = tmp_path / "other"
     elsewhere.mkdir()
-    (elsewhere / "crane.urdf").write_text(shipped)  # the same size as the edited file
-    stamp = urdf.stat().st_mtime_ns
-    os.utime(
-        elsewhere / "crane.urdf", ns=(stamp, stamp)
-    )  # and the same time: only the path differs
+    (elsewhere / "crane.urdf").write_text(heavier)  # the same bytes in another folder
     monkeypatch.chdir(tmp_path)
     relative = CraneParameters(urdf="crane.urdf")
     here = CraneModel.from_parameters(relative)
     monkeypatch.chdir(elsewhere)
     there = CraneModel.from_parameters(relative)
-    assert here.load_mass == pytest.approx(150.0)
-    assert there is not here and there.load_mass == pytest.approx(100.0)
+    assert there is not here and there.urdf == (elsewhere / "crane.urdf").resolve()
+    assert here.urdf == urdf.resolve()

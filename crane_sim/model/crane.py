@@ -25,6 +25,7 @@ from crane_sim.model.kinematics import Newton, RopeKinematics
 from crane_sim.model.parameters import CraneParameters, check_override
 from crane_sim.model.roles import CraneInput, CraneRoles, check_overrides, crane_roles
 from crane_sim.model.system import ServoSystem, SystemEvaluator
+from crane_sim.model.urdf import file_stamp
 
 __all__ = ["DEFAULT_GRAVITY", "CraneEvaluator", "CraneModel", "JointLimits", "PhysicalValue"]
 
@@ -197,10 +198,10 @@ def _crane_model(
     params: CraneParameters,
     overrides: tuple[tuple[str, float], ...],
     table: str,
-    stamp: tuple[str, int, int],
+    stamp: tuple[str, str],
 ) -> CraneModel:
-    """:meth:`CraneModel.from_parameters` memoised; ``stamp`` is the URDF's (resolved path,
-    mtime, size): a relative path read from another folder is another file."""
+    """:meth:`CraneModel.from_parameters` memoised; ``stamp`` is the URDF's resolved path (a
+    relative path read from another folder is another file) and :func:`file_stamp`."""
     return cls._build_crane(params, dict(overrides), table)
 
 
@@ -237,7 +238,7 @@ class CraneModel:
 
         ``overrides`` are further keys of :data:`OVERRIDES` (the real crane's ``[plant]``), named
         ``table.key`` in messages and sources. Made once per process for the same parameters,
-        overrides and URDF file (its modification time and size): a crane is not changed once
+        overrides and URDF file (its path and the hash of its bytes): a crane is not changed once
         made, so runs of one scenario share it, and what is cached on it (its kernels' π, the
         pose search's starts).
         """
@@ -245,8 +246,7 @@ class CraneModel:
         key = (params, tuple(sorted((overrides or {}).items())), table)
         try:
             urdf = Path(params.urdf).resolve()
-            info = urdf.stat()
-            return _crane_model(cls, *key, (str(urdf), info.st_mtime_ns, info.st_size))
+            return _crane_model(cls, *key, (str(urdf), file_stamp(urdf)))
         except (OSError, TypeError):  # no file, or unhashable overrides: the checks will say
             return cls._build_crane(params, overrides, table)
 

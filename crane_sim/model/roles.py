@@ -29,7 +29,14 @@ import pinocchio as pin
 from crane_sim.checks import derived, show, suggest
 from crane_sim.errors import ScenarioError
 from crane_sim.model.parameters import InputSpec, ParameterError, check_name
-from crane_sim.model.urdf import MOVABLE_TYPES, UrdfFile, UrdfJoint, pinocchio_model, read_urdf
+from crane_sim.model.urdf import (
+    MOVABLE_TYPES,
+    UrdfFile,
+    UrdfJoint,
+    file_stamp,
+    pinocchio_model,
+    read_urdf,
+)
 
 __all__ = ["RESERVED_COLUMNS", "CraneInput", "CraneRoles", "check_overrides", "crane_roles"]
 
@@ -410,7 +417,7 @@ def _site(
 
 @lru_cache(maxsize=64)
 def _roles(
-    urdf_path: Path, stamp: tuple[int, int], load_link: str, specs: tuple[InputSpec, ...] | None
+    urdf_path: Path, stamp: str, load_link: str, specs: tuple[InputSpec, ...] | None
 ) -> CraneRoles:
     urdf = read_urdf(urdf_path)
     movable, where = _chain_roles(urdf, load_link)
@@ -446,8 +453,7 @@ def crane_roles(
     """
     path = Path(urdf)
     read_urdf(path)  # the file's own checks, with their messages
-    info = path.stat()
-    return _roles(path.resolve(), (info.st_mtime_ns, info.st_size), load_link, inputs)
+    return _roles(path.resolve(), file_stamp(path), load_link, inputs)
 
 
 def check_overrides(

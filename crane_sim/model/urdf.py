@@ -463,7 +463,7 @@ def _remember(entry: Path, checked: UrdfFile) -> None:
 
 
 @lru_cache(maxsize=64)
-def _read(path: Path, key: str, stamp: tuple[int, int]) -> UrdfFile:
+def _read(path: Path, key: str, stamp: str) -> UrdfFile:
     xml, root = _xml_root(path, key)
     entry = _cache_entry(xml)
     remembered = _remembered(entry, xml)
@@ -509,8 +509,17 @@ def read_urdf(path: str | Path, key: str = "crane.urdf") -> UrdfFile:
     """
     path = Path(path)
     regular_file(path, "URDF", key)
-    info = path.stat()
-    return _read(path.resolve(), key, (info.st_mtime_ns, info.st_size))
+    return _read(path.resolve(), key, file_stamp(path))
+
+
+def file_stamp(path: Path) -> str:
+    """The sha256 of a file's bytes: what is made from the file in this process is keyed by it,
+    so an edit is seen whatever the file's time stamp (a copy that keeps the time, a coarse clock).
+
+    Raises:
+        OSError: the file cannot be read.
+    """
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @contextlib.contextmanager
