@@ -113,17 +113,18 @@ def preflight(
     """Can the crane follow the path at all? The closed form answers exactly, at every sample.
 
     ``path`` is the scenario's (t, reference) when the caller has it already. ``crane-sim
-    validate`` asks it first; a DAE run asks it when its solve or the check of its motion fails,
-    so that the message names what the closed form finds (a DAE only says where its Newton
-    stopped), and a run that succeeds does not pay for it.
+    validate`` asks it; a DAE run checks the same up front where no pose is needed and asks the
+    closed form only when its solve or the check of its motion fails, so that the message names
+    what the closed form finds (a DAE only says where its Newton stopped), and a run that
+    succeeds does not pay for it.
     Raises InfeasibleMotionError naming the first time of a slack rope, a load above the girder
     or a coordinate outside its joint limits, or a plant starting outside its joint limits.
     """
     crane = crane or CraneModel.from_parameters(scenario.crane)
     resolve_limits(scenario.limits, crane.system)  # the limits name the crane's inputs and joints
     t, reference = path if path is not None else reference_path(scenario)
+    check_plant_start(scenario, reference)  # first, as a DAE run checks it
     FlatnessSolver(crane).motion(t, reference)
-    check_plant_start(scenario, reference)
 
 
 def check_plant_start(scenario: Scenario, reference: np.ndarray) -> None:
@@ -156,9 +157,9 @@ def plant_start(scenario: Scenario, crane: CraneModel, reference: np.ndarray) ->
 def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> InverseSolution:
     """Feedforward q, u along the scenario's path by its solver method ("flat" or "bdf1".."bdf5").
 
-    A DAE run checks up front what the closed form needs no poses for (a slack rope, the plant's
-    start, the names in [limits]); where its solve or the check of its motion fails, the
-    :func:`preflight` names what the closed form finds (the first time out of reach, ...).
+    A DAE run checks up front what needs no poses (a slack rope, the plant's start, the names in
+    [limits]); where its solve or the check of its motion fails, the closed form, as in
+    :func:`preflight`, names what it finds (the first time out of reach, ...).
     """
     crane = crane or CraneModel.from_parameters(scenario.crane)
     t, reference = reference_path(scenario)
@@ -173,8 +174,11 @@ def solve_inverse(scenario: Scenario, crane: CraneModel | None = None) -> Invers
         try:
             motion = _dae_motion(scenario, crane, t, reference)
             reactions = _checked_reactions(crane, t, motion)
-        except (SolverError, InfeasibleMotionError):
-            preflight(scenario, crane, (t, reference))
+        except (SolverError, InfeasibleMotionError) as failure:
+            try:
+                FlatnessSolver(crane).motion(t, reference)
+            except InfeasibleMotionError as reason:  # what the closed form finds, at every sample
+                raise reason from failure
             raise
     motion.stats.update(
         method=scenario.solver.method,

@@ -14,6 +14,7 @@ from test_generic import gantry_closed_form, gantry_system
 from crane_sim.cli import main
 from crane_sim.errors import ScenarioError
 from crane_sim.inverse.flatness import FlatnessSolver
+from crane_sim.inverse.servo import ServoEquations
 from crane_sim.io.scenario import load_scenario
 from crane_sim.model.crane import CraneModel
 from crane_sim.model.system import ServoSystem, SystemEvaluator
@@ -24,7 +25,7 @@ from crane_sim.plan.limits import (
     Limits,
     check_limits,
     resolve_limits,
-    rope_swing,
+    swing_angle,
 )
 from crane_sim.plan.paths import make_path
 
@@ -139,7 +140,9 @@ def test_flat_map_equals_the_closed_form_on_the_rotary_crane(crane, flat: Flatne
     np.testing.assert_allclose(motion.tension, exact.tension, rtol=1e-12)
     q = exact.q
     np.testing.assert_allclose(motion.swing, np.arccos(np.cos(q[3]) * np.cos(q[4])), atol=1e-9)
-    np.testing.assert_allclose(rope_swing(crane.system, motion.q), motion.swing, atol=1e-9)
+    still = np.zeros_like(motion.q)
+    rope = ServoEquations(crane.system).rope_support(motion.q, still, still).rope
+    np.testing.assert_allclose(swing_angle(rope), motion.swing, atol=1e-9)
 
 
 def test_flat_map_works_on_the_gantry_crane() -> None:

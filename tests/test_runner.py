@@ -80,6 +80,7 @@ def test_a_dae_run_that_succeeds_does_not_ask_the_closed_form(monkeypatch) -> No
         raise AssertionError("the closed form was solved")
 
     monkeypatch.setattr(FlatnessSolver, "motion", no_closed_form)
+    monkeypatch.setattr(FlatnessSolver, "poses", no_closed_form)
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="bdf2"))
     assert results.summary["errors"]["max_constraint_violation_m"] < 1e-9
 

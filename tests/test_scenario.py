@@ -535,3 +535,20 @@ def test_trajectory_errors_from_the_path_module(tmp_path: Path) -> None:
     # a straight line through the tower is refused
     msg = error_of(tmp_path, '[trajectory]\nkind = "line"\ntarget = [-5, 0, -5]\n')
     assert "trajectory" in msg and "line" in msg
+
+
+def test_a_pickled_scenario_leaves_its_samples_behind() -> None:
+    """A trajectory's path and samples are made once and shared read-only; a pickled scenario (a
+    sweep's task, a writer process) carries its fields only and makes them anew, read-only."""
+    import pickle
+
+    scenario = load_scenario(REPO / "scenarios" / "maneuver1_cylindrical.toml")
+    fresh = len(pickle.dumps(scenario))
+    t, reference = scenario.trajectory.sampled(scenario.solver.dt)
+    assert not reference.flags.writeable and not t.flags.writeable
+    assert scenario.trajectory.sampled(scenario.solver.dt)[1] is reference
+    copy = pickle.loads(pickle.dumps(scenario))
+    assert len(pickle.dumps(scenario)) == fresh  # about 1 kB, not the 240 kB of the samples
+    again = copy.trajectory.sampled(scenario.solver.dt)[1]
+    assert not again.flags.writeable
+    np.testing.assert_array_equal(again, reference)

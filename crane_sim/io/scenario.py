@@ -210,6 +210,11 @@ class TrajectorySpec:
     def _samples(self) -> dict[float, tuple[np.ndarray, np.ndarray]]:
         return {}
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields without the path and samples made from them (a pickled scenario, e.g. a
+        sweep's task, stays small; its copy makes them anew, read-only again)."""
+        return {k: v for k, v in self.__dict__.items() if k not in ("_path", "_samples")}
+
     @cached_property
     def _path(self):
         from crane_sim.plan.paths import make_path

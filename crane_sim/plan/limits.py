@@ -21,7 +21,6 @@ import numpy as np
 
 from crane_sim.checks import number, show, suggest
 from crane_sim.errors import ScenarioError
-from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.system import ServoSystem, per_system
 
 __all__ = [
@@ -34,7 +33,6 @@ __all__ = [
     "coordinates",
     "limit_values",
     "resolve_limits",
-    "rope_swing",
     "swing_angle",
 ]
 
@@ -325,21 +323,6 @@ def check_limits(
                 "unit": limit.unit,
             }
     return LimitReport(checks=checks, first_violation=first)
-
-
-def rope_swing(system: ServoSystem, q: np.ndarray) -> np.ndarray:
-    """The rope's angle from the vertical [rad] at each column of ``q`` (Pinocchio order), (N,).
-
-    The rope direction is the axis of the hoist that carries the load, e = ∂Φ/∂q_hoist (the
-    load Jacobian's hoist column, a unit vector for a prismatic hoist); the angle is acos(−e_z).
-    e is the load's velocity C v for a unit hoist rate, from the compiled kernels in one call.
-    """
-    model = system.model
-    hoist = model.joints[model.frames[system.output_frame_id].parentJoint].idx_v
-    unit_rate = np.zeros(system.nv)
-    unit_rate[hoist] = 1.0
-    _, rope, _ = ServoEquations(system).output_motion(q, unit_rate, np.zeros(system.nv))
-    return swing_angle(rope)
 
 
 def swing_angle(rope: np.ndarray) -> np.ndarray:
