@@ -72,6 +72,8 @@ def test_the_wheel_holds_every_module_and_the_shipped_data(installed) -> None:
         for path in (REPO / folder).rglob("*"):
             if path.is_file():
                 assert f"crane_sim/_data/{path.relative_to(REPO).as_posix()}" in names
+    drivers = {p.relative_to(REPO).as_posix() for p in (REPO / "crane_sim").rglob("csrc/*")}
+    assert drivers and drivers <= names, sorted(drivers - names)  # the C the kernels compile
 
 
 def test_the_installed_package_runs_shipped_scenarios_from_any_folder(installed, tmp_path) -> None:
@@ -106,6 +108,14 @@ def test_the_installed_package_runs_shipped_scenarios_from_any_folder(installed,
         "figures",
         "recording.rrd",
     }
+    # a closed loop: the compiled loop's C source travels in the wheel too
+    run(
+        [str(bin_dir / "crane-sim"), "run", "perturbed_offset_damping", "--dt", "0.05",
+         "--out", str(tmp_path / "loop"), "--no-figures", "--no-rerun", "-q"],
+        tmp_path,
+        env,
+    )  # fmt: skip
+    assert (tmp_path / "loop" / "trajectory.csv").is_file()
     # a minimal scenario of the user's own, without crane.urdf: the shipped crane
     (tmp_path / "mine.toml").write_text('[solver]\nmethod = "flat"\ndt = 0.1\n', encoding="utf-8")
     run(
