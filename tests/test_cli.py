@@ -334,10 +334,12 @@ def test_a_writer_that_fails_in_its_process_is_one_error_line(
 
 
 def test_ctrl_c_with_every_writer_forked_leaves_no_process_and_no_folder(tmp_path: Path) -> None:
-    """A terminal's Ctrl-C (SIGINT to the whole process group) while the run and its writers work."""
+    """A terminal's Ctrl-C (SIGINT to the whole process group) while the run and its writers work
+    (at Δt = 0.2 ms: about 5 s of work, as maneuver 1 at its own Δt may be done within 1.5 s)."""
     out = tmp_path / "out"
     run = subprocess.Popen(
-        [sys.executable, "-m", "crane_sim", "run", str(MANEUVER1), "--out", str(out), "-q"],
+        [sys.executable, "-m", "crane_sim", "run", str(MANEUVER1), "--dt", "0.0002", "--out",
+         str(out), "-q"],
         start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     time.sleep(1.5)
