@@ -50,11 +50,11 @@ def check_motion(crane: CraneModel, t: np.ndarray, q: np.ndarray, tension: np.nd
             f"{rope[i]:.4g} m long",
             time=float(t[i]),
         )
+    if crane.kinematics.all_inside(crane.to_pin(q)):
+        return
     model = crane.system.model
     lower = crane.to_paper(model.lowerPositionLimit)
     upper = crane.to_paper(model.upperPositionLimit)
-    if np.all(q.min(axis=1) >= lower) and np.all(q.max(axis=1) <= upper):
-        return
     outside = (q < lower[:, None]) | (q > upper[:, None])
     if outside.any():
         coord, i = np.argwhere(outside.T)[0][::-1]
