@@ -4,14 +4,15 @@ The entry points of DESIGN.md: ``load_scenario(path)``, ``run(scenario) -> Resul
 ``Results.write(dir)``. The pipeline, one wing per stage (a lower wing never imports a higher one):
 model ← inverse ← plan ← control ← io ← runner ← studies ← cli.
 
-The names below are imported on first use (PEP 562), so ``import crane_sim`` (and the command
+The names below are imported on first use (PEP 562, :mod:`crane_sim.lazy`), so ``import crane_sim`` (and the command
 line's start) costs nothing until a name is needed.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from crane_sim.lazy import lazy_exports
 
 _EXPORTS = {
     "CraneModel": "crane_sim.model",
@@ -52,12 +53,7 @@ if TYPE_CHECKING:
     from crane_sim.runner import run
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'crane_sim' has no attribute {name!r}")
-    value = getattr(importlib.import_module(_EXPORTS[name]), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(__name__, _EXPORTS)
 
 
 def __dir__() -> list[str]:

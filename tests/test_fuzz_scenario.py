@@ -24,6 +24,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from crane_sim.cli import main
+from crane_sim.control.wind import GUST_KEYS, TABLE_KEYS
 from crane_sim.errors import ScenarioError
 from crane_sim.io import scenario as schema
 from crane_sim.io.scenario import Scenario, load_scenario
@@ -86,7 +87,7 @@ values = st.one_of(
 )
 KEYS = (
     *(f"{table}.{key}" for table, keys in TABLES.items() for key in keys),
-    *(f"plant.wind.{key}" for key in {*schema.GUST_KEYS, *schema.TABLE_KEYS}),
+    *(f"plant.wind.{key}" for key in sorted({*GUST_KEYS, *TABLE_KEYS})),
     "limits.inputs.M_b", "limits.speeds.phi", "name", "description", "unknown.key",
 )  # fmt: skip
 WAYPOINTS = {

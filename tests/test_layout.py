@@ -1,12 +1,14 @@
 """The package's folders are the pipeline: a lower wing never imports a higher one.
 
-model ← inverse ← plan ← control ← io ← runner ← studies ← cli, with errors, checks and cache below them all.
+model ← inverse ← plan ← control ← io ← runner ← studies ← cli, with lazy, errors, checks and cache below them all.
 Every import is counted, also those inside functions (a lazy import is still a dependency).
 """
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +16,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parent.parent / "crane_sim"
 
 STAGES = (
+    "lazy",
     "errors",
     "checks",
     "cache",
@@ -26,9 +29,9 @@ STAGES = (
     "studies",
     "cli",
 )
-"""Bottom to top; errors, checks and cache (where compiled kernels and checked URDFs are kept)
-share the bottom rank."""
-RANK = {name: max(0, i - 2) for i, name in enumerate(STAGES)}
+"""Bottom to top; lazy (packages' names on first use), errors, checks and cache (where compiled
+kernels and checked URDFs are kept) share the bottom rank."""
+RANK = {name: max(0, i - 3) for i, name in enumerate(STAGES)}
 RANK["crane_sim"] = RANK["runner"]  # the package's __init__ imports everything up to the runner
 
 
@@ -106,3 +109,23 @@ def test_the_check_catches_an_import_against_the_order(tmp_path, wing, source, e
     (package / wing / "good.py").write_text("from crane_sim.errors import ScenarioError\n")
     found = violations(package)
     assert len(found) == 1 and expected in found[0], found
+
+
+@pytest.mark.parametrize(
+    ("module", "needs"),
+    [
+        ("crane_sim.io.plots", "matplotlib"),
+        ("crane_sim.io.rerun_log", "rerun"),
+        ("crane_sim.io.wind_series", "numpy"),
+        ("crane_sim.plan.paths", "numpy"),
+    ],
+)
+def test_a_writer_imports_neither_the_crane_model_nor_casadi(module: str, needs: str) -> None:
+    """A forked figure or recording writer imports its library and numpy, not Pinocchio or casadi:
+    the command line forks them first, and their imports would repeat the solver's (~0.4 s of CPU)."""
+    heavy = ("pinocchio", "casadi", "crane_sim.model.crane", "crane_sim.io.scenario", "yourdfpy")
+    probe = f"import sys, {module}; print(' '.join(m for m in {heavy!r} + ({needs!r},) if m in sys.modules))"
+    found = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert found == [needs], f"{module} imports {found}"

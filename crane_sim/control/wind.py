@@ -6,13 +6,13 @@ F_ext(t) in the world frame, which the plant applies at the load through its fra
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import ClassVar
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar
 
 import numpy as np
 
-from crane_sim.checks import Vector3, number, show, vector3
+from crane_sim.checks import Vector3, check_keys, choice, number, show, vector3
 from crane_sim.errors import ScenarioError
 
 WIND_KINDS = ("gust", "table")
@@ -130,3 +130,32 @@ class TableWind:
 
 
 Wind = GustWind | TableWind
+GUST_KEYS = ("kind", *(f.name for f in fields(GustWind)))
+TABLE_KEYS = ("kind", *(f.name for f in fields(TableWind)))
+"""The keys of a [plant.wind] table of each kind."""
+
+
+def parse_wind(value: Any) -> Wind:
+    """The wind of a [plant] table (or of summary.json's scenario): GustWind or TableWind."""
+    if not isinstance(value, Mapping):
+        raise ScenarioError(
+            'plant.wind must be a table such as { kind = "gust", peak = 100, direction = '
+            f"[-1, 0, 0], start = 5, end = 15 }}, got {show(value)}"
+        )
+    table = dict(value)
+    if "kind" not in table:
+        raise ScenarioError(
+            f"plant.wind.kind is missing; allowed: {', '.join(f'{k!r}' for k in WIND_KINDS)} "
+            f"(got {show(table)})"
+        )
+    kind = choice(table["kind"], "plant.wind.kind", WIND_KINDS)
+    cls: type[GustWind] | type[TableWind] = GustWind if kind == "gust" else TableWind
+    allowed = GUST_KEYS if kind == "gust" else TABLE_KEYS
+    check_keys(table, "plant.wind", allowed)
+    missing = [k for k in allowed if k not in table]
+    if missing:
+        raise ScenarioError(
+            f'plant.wind with kind = "{kind}" needs {", ".join(f"plant.wind.{k}" for k in missing)}'
+            f" (keys: {', '.join(allowed)}); got {show(table)}"
+        )
+    return cls(**{k: v for k, v in table.items() if k != "kind"})

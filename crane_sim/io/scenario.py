@@ -45,7 +45,7 @@ from crane_sim.checks import (
     sub_table,
     vector3,
 )
-from crane_sim.control.wind import WIND_KINDS, GustWind, TableWind, Wind
+from crane_sim.control.wind import GustWind, TableWind, Wind, parse_wind
 from crane_sim.errors import ScenarioError
 from crane_sim.io.size import check_size
 from crane_sim.model.parameters import (
@@ -650,8 +650,6 @@ TRAJECTORY_KIND_KEYS = {
 SOLVER_KEYS = tuple(f.name for f in fields(SolverSpec))
 CONTROL_KEYS = tuple(f.name for f in fields(ControlSpec))
 PLANT_KEYS = tuple(f.name for f in fields(PlantSpec))
-GUST_KEYS = ("kind", *(f.name for f in fields(GustWind)))
-TABLE_KEYS = ("kind", *(f.name for f in fields(TableWind)))
 
 
 def _without_none(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -799,32 +797,6 @@ def _parse_control(table: dict[str, Any] | None) -> ControlSpec | None:
     table = _without_none(table)
     check_keys(table, "control", CONTROL_KEYS)
     return ControlSpec(**table)
-
-
-def parse_wind(value: Any) -> Wind:
-    """The wind of a [plant] table (or of summary.json's scenario): GustWind or TableWind."""
-    if not isinstance(value, Mapping):
-        raise ScenarioError(
-            'plant.wind must be a table such as { kind = "gust", peak = 100, direction = '
-            f"[-1, 0, 0], start = 5, end = 15 }}, got {show(value)}"
-        )
-    table = dict(value)
-    if "kind" not in table:
-        raise ScenarioError(
-            f"plant.wind.kind is missing; allowed: {', '.join(f'{k!r}' for k in WIND_KINDS)} "
-            f"(got {show(table)})"
-        )
-    kind = choice(table["kind"], "plant.wind.kind", WIND_KINDS)
-    cls: type[GustWind] | type[TableWind] = GustWind if kind == "gust" else TableWind
-    allowed = GUST_KEYS if kind == "gust" else TABLE_KEYS
-    check_keys(table, "plant.wind", allowed)
-    missing = [k for k in allowed if k not in table]
-    if missing:
-        raise ScenarioError(
-            f'plant.wind with kind = "{kind}" needs {", ".join(f"plant.wind.{k}" for k in missing)}'
-            f" (keys: {', '.join(allowed)}); got {show(table)}"
-        )
-    return cls(**{k: v for k, v in table.items() if k != "kind"})
 
 
 def _parse_plant(table: dict[str, Any] | None) -> PlantSpec | None:

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from crane_sim.control.wind import parse_wind
 from crane_sim.io.results import Results
-from crane_sim.io.scenario import parse_wind
 
 __all__ = ["wind_force"]
 

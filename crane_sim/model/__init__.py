@@ -2,28 +2,52 @@
 
 M(q), h(q, q̇), Φ(q), C(q), Ċq̇ of eqs. (2.7)-(2.9) from Pinocchio, the crane's structure (carriers, swing
 joints, hoist, load) read from the URDF, and the same dynamics as exact symbolic expressions (the casadi
-twin, imported on first use: a run whose compiled code is cached never needs casadi).
+twin: a run whose compiled code is cached never needs casadi).
+
+The names below are imported on first use (:mod:`crane_sim.lazy`): reading a URDF
+(``crane_sim.model.urdf``) does not load Pinocchio's model of it, nor casadi.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from crane_sim.model.crane import CraneEvaluator, CraneModel, JointLimits, PhysicalValue
-from crane_sim.model.kinematics import RopeKinematics
-from crane_sim.model.parameters import (
-    DEFAULT_URDF,
-    OVERRIDES,
-    CraneParameters,
-    InputSpec,
-    ParameterError,
-)
-from crane_sim.model.roles import CraneInput, CraneRoles, crane_roles
-from crane_sim.model.system import ServoSystem, SystemEvaluator, mass_matrix
+from crane_sim.lazy import lazy_exports
 
 if TYPE_CHECKING:
+    from crane_sim.model.crane import CraneEvaluator, CraneModel, JointLimits, PhysicalValue
+    from crane_sim.model.kinematics import RopeKinematics
+    from crane_sim.model.parameters import (
+        DEFAULT_URDF,
+        OVERRIDES,
+        CraneParameters,
+        InputSpec,
+        ParameterError,
+    )
+    from crane_sim.model.roles import CraneInput, CraneRoles, crane_roles
     from crane_sim.model.symbolic import SymbolicDynamics, symbolic_dynamics
+    from crane_sim.model.system import ServoSystem, SystemEvaluator, mass_matrix
 
+_EXPORTS = {
+    "DEFAULT_URDF": "crane_sim.model.parameters",
+    "OVERRIDES": "crane_sim.model.parameters",
+    "CraneEvaluator": "crane_sim.model.crane",
+    "CraneInput": "crane_sim.model.roles",
+    "CraneModel": "crane_sim.model.crane",
+    "CraneParameters": "crane_sim.model.parameters",
+    "CraneRoles": "crane_sim.model.roles",
+    "InputSpec": "crane_sim.model.parameters",
+    "JointLimits": "crane_sim.model.crane",
+    "ParameterError": "crane_sim.model.parameters",
+    "PhysicalValue": "crane_sim.model.crane",
+    "RopeKinematics": "crane_sim.model.kinematics",
+    "ServoSystem": "crane_sim.model.system",
+    "SymbolicDynamics": "crane_sim.model.symbolic",
+    "SystemEvaluator": "crane_sim.model.system",
+    "crane_roles": "crane_sim.model.roles",
+    "mass_matrix": "crane_sim.model.system",
+    "symbolic_dynamics": "crane_sim.model.symbolic",
+}
 __all__ = [
     "DEFAULT_URDF",
     "OVERRIDES",
@@ -44,11 +68,4 @@ __all__ = [
     "mass_matrix",
     "symbolic_dynamics",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    if name not in ("SymbolicDynamics", "symbolic_dynamics"):
-        raise AttributeError(f"module 'crane_sim.model' has no attribute {name!r}")
-    from crane_sim.model import symbolic
-
-    return getattr(symbolic, name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)

@@ -24,15 +24,18 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 from lxml import etree
 
 from crane_sim import checks
 from crane_sim.cache import cache_dir
 from crane_sim.checks import BOUNDS, Bounds, one_line, regular_file, show, suggest
 from crane_sim.errors import ScenarioError
+
+if TYPE_CHECKING:
+    import pinocchio as pin
 
 __all__ = [
     "JOINT_TYPES",
@@ -540,6 +543,8 @@ def _silenced_stderr() -> Iterator[list[str]]:
 
 def pinocchio_model(urdf: UrdfFile, key: str = "crane.urdf") -> pin.Model:
     """The pin.Model of a file :func:`read_urdf` checked; urdfdom's stderr never shows."""
+    import pinocchio as pin  # here: reading and checking a URDF (a recording's writer) needs no model
+
     try:
         with _silenced_stderr() as printed:
             model = pin.buildModelFromXML(urdf.xml)
