@@ -901,7 +901,11 @@ def _early_writers(argv: Sequence[str], early: dict[str, ForkedWriter]) -> None:
     if not argv or argv[0] != "run":
         return
     with _interrupt_after():  # a Ctrl-C inside a C extension's import can crash the interpreter
-        import crane_sim.runner  # noqa: F401 — what the writers need too: imported once, shared
+        # what the writers need too, imported once and shared (numpy, Results, the wind, the path
+        # profile, the URDF reader); the solver's own imports (Pinocchio, the kernels) overlap theirs
+        import crane_sim.io.wind_series
+        import crane_sim.model.urdf
+        import crane_sim.plan.paths  # noqa: F401
 
     given = {flag for arg in argv[1:] for flag in ("--no-figures", "--no-rerun")
              if len(arg) > len("--no-") and flag.startswith(arg)}  # fmt: skip
