@@ -100,6 +100,21 @@ CASES = {
         "",
         "link 'bridge': <mass value> must be >= 0 and <= 1e+07 kg, got nan",
     ),
+    "mass without a value": (  # yourdfpy read it as 0 kg: the bridge weighed nothing
+        CRANE.replace('<mass value="500.0"/>', "<mass/>"),
+        "",
+        "link 'bridge' <inertial> has <mass> without a value; write <mass value=\"...\"/> in kg",
+    ),
+    "inertial without a mass": (
+        CRANE.replace('<mass value="10.0"/>', ""),
+        "",
+        "link 'trolley' <inertial> has no <mass>; write <mass value=\"...\"/> in kg",
+    ),
+    "inertia without an entry": (
+        CRANE.replace('iyy="470.0" ', ""),
+        "",
+        "link 'bridge' <inertial> has <inertia> without iyy; write <inertia ixx=\"...\" ixy=",
+    ),
     "negative mass": (
         CRANE.replace('<mass value="10.0"/>', '<mass value="-10.0"/>'),
         "",

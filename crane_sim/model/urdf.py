@@ -313,6 +313,33 @@ def _check_triples(root: etree._Element, where: str) -> None:
                     )
 
 
+INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def _check_inertial_elements(root: etree._Element, where: str) -> None:
+    """Every ``<inertial>`` has ``<mass value>`` and ``<inertia>`` with its six entries, as the URDF
+    specification asks (yourdfpy reads a missing value as 0 kg, so a link would silently weigh
+    nothing; urdfdom rejects it in its own words)."""
+    for inertial in root.iter("inertial"):
+        here = _element_name(inertial)
+        mass = inertial.find("mass")
+        if mass is None or mass.get("value") is None:
+            got = "no <mass>" if mass is None else "<mass> without a value"
+            raise ScenarioError(
+                f'{where}: {here} has {got}; write <mass value="..."/> in kg '
+                f"({LINK_MASS.describe()})"
+            )
+        inertia = inertial.find("inertia")
+        missing = [a for a in INERTIA_ATTRIBUTES if inertia is None or inertia.get(a) is None]
+        if missing:
+            got = "no <inertia>" if inertia is None else f"<inertia> without {', '.join(missing)}"
+            raise ScenarioError(
+                f"{where}: {here} has {got}; write <inertia "
+                + " ".join(f'{a}="..."' for a in INERTIA_ATTRIBUTES)
+                + "/> in kg·m² (0 for a point mass)"
+            )
+
+
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 """The joint types of the URDF specification."""
 
@@ -481,6 +508,7 @@ def _check(path: Path, key: str, xml: str, root: etree._Element) -> UrdfFile:
     """Every check of the file (yourdfpy's parse included) and the :class:`UrdfFile` it gives."""
     where = f"{key}: {path}"
     _check_triples(root, where)
+    _check_inertial_elements(root, where)
     robot = _parse(root, where)
     _check_inertials(robot, where)
     links = tuple(link.name for link in robot.links)
