@@ -7,7 +7,8 @@ figure is rendered, :func:`batch_ticks` replaces them on each plain 2D axis with
 
 * one line of all the grid lines (NaN-separated segments),
 * one line of all the tick marks (the tick's own marker, size and width),
-* one text per tick label (the tick's own font, colour and pad),
+* one artist of all the tick labels (the tick's own font, colour and pad; each distinct label
+  laid out once per figure: :mod:`crane_sim.io.tick_labels`),
 
 at the locations and with the labels of the axis' own locator and formatter, and places the axis
 label where matplotlib would (beyond the tick labels' extent by the label pad). The figure shows
@@ -25,7 +26,10 @@ from matplotlib import transforms
 from matplotlib.axis import Axis
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.text import Text
 from matplotlib.ticker import NullLocator
+
+from crane_sim.io.tick_labels import LabelLayouts, TickLabels
 
 __all__ = ["batch_ticks"]
 
@@ -35,13 +39,14 @@ _CLOSE = 1e-10
 
 def batch_ticks(fig: Figure, renderer: Any) -> None:
     """Batch the ticks of every visible 2D axes of ``fig`` (rendered by ``renderer``)."""
+    layouts = LabelLayouts()  # the figure's distinct tick labels, laid out once
     for ax in fig.axes:
         if ax.name != "rectilinear" or not ax.get_visible():
             continue
         ax.apply_aspect()  # the final view limits (an equal aspect moves them)
         for axis in (ax.xaxis, ax.yaxis):
             if _batchable(axis):
-                _batch_axis(axis, renderer)
+                _batch_axis(axis, renderer, layouts)
 
 
 def _batchable(axis: Axis) -> bool:
@@ -58,7 +63,7 @@ def _batchable(axis: Axis) -> bool:
     )
 
 
-def _batch_axis(axis: Axis, renderer: Any) -> None:
+def _batch_axis(axis: Axis, renderer: Any, layouts: LabelLayouts) -> None:
     """Draw ``axis``' major ticks with batched artists (unless its formatter wants an offset)."""
     locs = np.asarray(axis.get_major_locator()(), dtype=float)
     formatter = axis.get_major_formatter()
@@ -84,19 +89,20 @@ def _batch_axis(axis: Axis, renderer: Any) -> None:
             zorder,
         )
         _add_line(ax, tick.tick1line, placed(locs, np.zeros_like(locs)), zorder)
-    texts = []
+    extents = []
     if tick.label1.get_visible():
         pad = tick.get_pad() + tick.get_tick_padding()
         text_transform = ax.get_xaxis_text1_transform if is_x else ax.get_yaxis_text1_transform
         where, va, ha = text_transform(pad)
-        style = {"fontproperties": tick.label1.get_fontproperties(),
-                 "color": tick.label1.get_color(), "va": va, "ha": ha, "transform": where,
-                 "clip_on": False, "zorder": zorder}  # fmt: skip
-        texts = [
-            ax.text(*placed(loc, 0.0), label, **style)
-            for loc, label in zip(locs, labels, strict=True)
-        ]
-    _place_label(axis, [t.get_window_extent(renderer) for t in texts if t.get_text()])
+        like = Text(fontproperties=tick.label1.get_fontproperties(),
+                    color=tick.label1.get_color(), va=va, ha=ha, transform=where,
+                    clip_on=False, zorder=zorder)  # fmt: skip
+        points = np.column_stack(placed(locs, np.zeros_like(locs)))
+        tick_labels = TickLabels(like, points, labels, layouts)
+        ax.add_artist(tick_labels)
+        tick_labels.set_clip_on(False)
+        extents = tick_labels.window_extents(renderer)
+    _place_label(axis, extents)
 
 
 def _add_line(ax: Any, like: Line2D, data: tuple[np.ndarray, np.ndarray], zorder: float) -> None:
