@@ -7,11 +7,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
 from crane_sim.io.batched_ticks import batch_ticks
+from crane_sim.io.panel_axes import PanelAxes
 from crane_sim.io.plots import style_axes
 
 SAME_PIXEL = 12
@@ -47,9 +49,19 @@ def _label_right(ax: Any) -> None:
     ax.yaxis.set_label_position("right")  # left to matplotlib, which places it by the far spine
 
 
-def _render(build: Callable[[Any], None], batched: bool) -> tuple[np.ndarray, Any]:
+def _styled_ticks(ax: Any) -> None:
+    _time_panel(ax)
+    ax.tick_params(labelsize=6, colors="tab:red", length=7, width=2, direction="inout")
+
+
+BUILDS = [_time_panel, _equal_aspect, _offset, _log, _label_right, _styled_ticks]
+
+
+def _render(
+    build: Callable[[Any], None], batched: bool, axes_class: type = Axes
+) -> tuple[np.ndarray, Any]:
     fig = Figure(figsize=(4.0, 2.5), dpi=100)
-    ax = fig.add_subplot()
+    ax = fig.add_subplot(axes_class=axes_class)
     fig.subplots_adjust(left=0.25, bottom=0.25)
     build(ax)
     canvas = FigureCanvasAgg(fig)
@@ -74,3 +86,29 @@ def test_batched_ticks_draw_the_same_image(build: Callable[[Any], None], batched
     assert drawn_by_batch == set(batched_axes)
     assert own.shape == batched.shape
     assert np.abs(own - batched).max() <= SAME_PIXEL
+
+
+@pytest.mark.parametrize("batched", [False, True])
+@pytest.mark.parametrize("build", BUILDS)
+def test_panel_axes_draw_the_image_of_plain_axes(
+    build: Callable[[Any], None], batched: bool
+) -> None:
+    """Ticks made late (PanelAxes) carry the style and clip given before: the same pixels."""
+    plain, _ = _render(build, batched)
+    panel, ax = _render(build, batched, PanelAxes)
+    np.testing.assert_array_equal(panel, plain)
+    assert isinstance(ax, PanelAxes)
+
+
+def test_panel_axes_make_no_tick_until_one_is_asked_for() -> None:
+    fig = Figure()
+    ax = fig.add_subplot(axes_class=PanelAxes)
+    _styled_ticks(ax)
+    made = [name for axis in (ax.xaxis, ax.yaxis) for name in ("majorTicks", "minorTicks")
+            if name in vars(axis)]  # fmt: skip
+    assert made == []
+    tick = ax.xaxis.majorTicks[0]  # made now, with the style given before
+    assert tick.label1.get_fontsize() == 6
+    assert tick.tick1line.get_markersize() == 7
+    assert tick.gridline.get_visible()
+    assert tick.gridline.get_clip_box() is not None  # clipped to the axes as matplotlib's
