@@ -31,11 +31,12 @@ def write_png(path: Path, rgba: np.ndarray) -> Path:
     image = np.asarray(rgba, dtype=np.uint8)
     if image.ndim != 3 or image.shape[2] != 4:
         raise ValueError(f"write_png needs an (height, width, 4) image, got shape {image.shape}")
-    if (image[..., 3] == 255).all():
-        image = image[..., :3]
-    height, width, channels = image.shape
-    rows = np.zeros((height, 1 + width * channels), dtype=np.uint8)  # column 0: filter type 0
-    rows[:, 1:] = image.reshape(height, -1)
+    height, width = image.shape[:2]
+    channels = 3 if image[..., 3].min() == 255 else 4
+    rows = np.empty((height, 1 + width * channels), dtype=np.uint8)
+    rows[:, 0] = 0  # filter type 0
+    pixels = rows[:, 1:].reshape(height, width, channels)  # a view: splits a contiguous axis
+    pixels[...] = image[..., :channels]  # the one copy
     header = struct.pack(">IIBBBBB", width, height, 8, _COLOR_TYPES[channels], 0, 0, 0)
     data = zlib.compress(rows, PNG_COMPRESSION)  # the array itself: no copy to bytes
     Path(path).write_bytes(
