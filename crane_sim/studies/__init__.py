@@ -8,21 +8,45 @@
 - :mod:`.store`: each finished case on disk as it finishes; resume
 - :mod:`.report`, :mod:`.figures`: percentiles, failures by reason, the worst case, the CDFs
 - :mod:`.sweep`: :func:`run_sweep` and :func:`write_sweep`, what ``crane-sim sweep`` calls
+
+The names below are imported on first use (:mod:`crane_sim.lazy`): the command line reads
+:data:`MAX_CASES` for its help without loading the Dask side.
 """
 
-from crane_sim.studies.cases import MAX_CASES
-from crane_sim.studies.engine import ClusterError
-from crane_sim.studies.spec import Sweep, load_sweep, resolve_sweep
-from crane_sim.studies.sweep import (
-    CaseResult,
-    SweepInterrupted,
-    SweepResult,
-    check_sweep_folder,
-    format_report,
-    run_sweep,
-    write_sweep,
-)
+from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+from crane_sim.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from crane_sim.studies.cases import MAX_CASES
+    from crane_sim.studies.engine import ClusterError
+    from crane_sim.studies.spec import Sweep, load_sweep, resolve_sweep
+    from crane_sim.studies.sweep import (
+        CaseResult,
+        SweepInterrupted,
+        SweepResult,
+        check_sweep_folder,
+        format_report,
+        run_sweep,
+        write_sweep,
+    )
+
+_EXPORTS = {
+    "MAX_CASES": "crane_sim.studies.cases",
+    "CaseResult": "crane_sim.studies.sweep",
+    "ClusterError": "crane_sim.studies.engine",
+    "Sweep": "crane_sim.studies.spec",
+    "SweepInterrupted": "crane_sim.studies.sweep",
+    "SweepResult": "crane_sim.studies.sweep",
+    "check_sweep_folder": "crane_sim.studies.sweep",
+    "format_report": "crane_sim.studies.sweep",
+    "load_sweep": "crane_sim.studies.spec",
+    "resolve_sweep": "crane_sim.studies.spec",
+    "run_sweep": "crane_sim.studies.sweep",
+    "write_sweep": "crane_sim.studies.sweep",
+}
 __all__ = [
     "MAX_CASES",
     "CaseResult",
@@ -37,3 +61,4 @@ __all__ = [
     "run_sweep",
     "write_sweep",
 ]
+__getattr__ = lazy_exports(__name__, _EXPORTS)
