@@ -71,6 +71,21 @@ def test_write_png_round_trip(tmp_path: Path) -> None:
         write_png(tmp_path / "c.png", rgba[..., 0])
 
 
+def test_the_csv_is_numpy_savetxt_to_the_byte(results: Results, tmp_path: Path) -> None:
+    """trajectory.csv is what np.savetxt(fmt="%.17g") writes, also for the values a stopped run
+    or a wind table leaves (NaN, ±inf, -0, subnormals), and reads back exactly."""
+    odd = np.array([np.nan, np.inf, -np.inf, -0.0, 5e-324, 1e308, -1.0 / 3.0])
+    columns = {name: values.copy() for name, values in results.columns.items()}
+    columns["M_b"][: odd.size] = odd
+    table = Results(columns=columns, summary=results.summary)
+    table.write_csv(tmp_path / "ours.csv")
+    np.savetxt(tmp_path / "numpy.csv", table.table(), delimiter=",",
+               header=",".join(columns), comments="", fmt="%.17g")  # fmt: skip
+    assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "numpy.csv").read_bytes()
+    back = np.loadtxt(tmp_path / "ours.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(back, table.table(), equal_nan=True)
+
+
 def test_maneuver1_magnitudes(results: Results) -> None:
     """The figures show the paper's Fig. 5 values (guards against sign or unit slips upstream)."""
     assert np.degrees(results["phi"][[0, -1]]) == pytest.approx([0.0, 135.0], abs=1e-6)
