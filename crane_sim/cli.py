@@ -635,13 +635,18 @@ def _solve_and_write(
         bar.update()
         forked = [writer for _, writer in writers]
 
-        def staged(k: int) -> Callable[[Results, Path], None]:
+        def staged(k: int) -> Callable[[Results, Path], Callable[[], None]]:
             write = as_writer(forked, k)  # hands the results to every writer, waits for the k-th
 
-            def call(results: Results, staging: Path) -> None:
-                write(results, staging)
-                bar.set_description_str(stages[k + 2], refresh=False)
-                bar.update()
+            def call(results: Results, staging: Path) -> Callable[[], None]:
+                wait = write(results, staging)
+
+                def finish() -> None:  # after trajectory.csv and summary.json
+                    wait()
+                    bar.set_description_str(stages[k + 2], refresh=False)
+                    bar.update()
+
+                return finish
 
             return call
 

@@ -24,8 +24,9 @@ def refuse(results: dict, folder: Path) -> None:
 
 def test_writers_write_in_parallel_and_report_back(tmp_path: Path) -> None:
     writers = [ForkedWriter("test_forked", "write_text", name=f"{k}.txt") for k in range(3)]
-    for k in range(3):
-        as_writer(writers, k)({"text": "hello"}, tmp_path)
+    waits = [as_writer(writers, k)({"text": "hello"}, tmp_path) for k in range(3)]
+    for wait in waits:
+        wait()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["0.txt", "1.txt", "2.txt"]
     assert (tmp_path / "2.txt").read_text() == "hello"
 

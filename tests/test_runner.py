@@ -10,7 +10,7 @@ import pytest
 from crane_sim.errors import InfeasibleMotionError, ScenarioError
 from crane_sim.inverse.flatness import FlatnessSolver
 from crane_sim.io.folders import MANIFEST
-from crane_sim.io.results import TRAJECTORY_COLUMNS
+from crane_sim.io.results import TRAJECTORY_COLUMNS, Results
 from crane_sim.io.scenario import load_scenario, parse_scenario
 from crane_sim.model.crane import CraneModel
 from crane_sim.runner import reference_path, run
@@ -113,6 +113,55 @@ def test_results_write_is_all_or_nothing(tmp_path) -> None:
     # the earlier folder is intact and no staging folder is left behind
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
     assert (target / "trajectory.csv").stat().st_size > 100_000
+
+
+def test_a_writer_that_returns_a_wait_is_waited_for_after_the_csv_and_summary(tmp_path) -> None:
+    """A forked writer gets the results before trajectory.csv is written (it draws meanwhile) and
+    is waited for after summary.json, inside the staging folder, before it is swapped in."""
+    results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
+    seen: list[tuple[str, list[str]]] = []
+
+    def forked(_results, folder: Path):
+        seen.append(("start", sorted(p.name for p in folder.iterdir())))
+
+        def wait() -> None:
+            seen.append(("wait", sorted(p.name for p in folder.iterdir())))
+            (folder / "figure.png").write_bytes(b"drawn")
+
+        return wait
+
+    target = results.write(tmp_path / "run", writers=[forked])
+    assert seen == [("start", []), ("wait", ["summary.json", "trajectory.csv"])]
+    assert (target / "figure.png").read_bytes() == b"drawn"
+
+
+def test_every_writer_is_waited_for_before_a_failed_folder_is_removed(tmp_path) -> None:
+    """A writer's failure (or the CSV's) is raised only after the others have finished: none may
+    still write into the staging folder when it is removed (it would be left behind)."""
+    results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
+    waited: list[str] = []
+
+    def failing(_results, _folder):
+        def wait() -> None:
+            waited.append("failing")
+            raise RuntimeError("figures: disk full")
+
+        return wait
+
+    def slow(_results, folder: Path):
+        return lambda: waited.append("slow")
+
+    with pytest.raises(RuntimeError, match="figures: disk full"):
+        results.write(tmp_path / "run", writers=[failing, slow])
+    assert waited == ["failing", "slow"]
+    assert list(tmp_path.iterdir()) == []
+
+    waited.clear()
+    columns = dict(results.columns, M_b=np.full(results.t.size, "x", dtype=object))
+    unwritable = Results(columns=columns, summary=results.summary)  # a column the CSV cannot hold
+    with pytest.raises(TypeError):
+        unwritable.write(tmp_path / "run", writers=[slow])
+    assert waited == ["slow"] and list(tmp_path.iterdir()) == []
 
 
 def test_rope_longer_than_the_hoist_allows_is_out_of_reach() -> None:

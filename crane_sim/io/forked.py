@@ -213,12 +213,13 @@ class ForkedWriter:
         return status
 
 
-def as_writer(writers: list[ForkedWriter], k: int) -> Callable[[Any, Path], None]:
-    """A ``Results.write`` writer that hands the results to every forked writer, then waits for ``k``."""
+def as_writer(writers: list[ForkedWriter], k: int) -> Callable[[Any, Path], Callable[[], Any]]:
+    """A ``Results.write`` writer that hands the results to every forked writer (once) and
+    returns what waits for the ``k``-th."""
 
-    def write(results: Any, folder: Path) -> None:
+    def write(results: Any, folder: Path) -> Callable[[], Any]:
         for writer in writers:
             writer.send(results, folder)
-        writers[k].wait()
+        return writers[k].wait
 
     return write

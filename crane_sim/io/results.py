@@ -39,7 +39,9 @@ ROTARY_INPUTS = ("M_b", "F", "M_w")
 TRAJECTORY_COLUMNS = trajectory_columns(ROTARY_COORDINATES, ROTARY_INPUTS)
 """The columns of the shipped rotary crane's trajectory.csv (models/crane.urdf)."""
 
-Writer = Callable[["Results", Path], None]
+Writer = Callable[["Results", Path], Callable[[], None] | None]
+"""Writes into a run's staging folder; one that works elsewhere (a forked process) returns what
+waits for it to finish, which :meth:`Results.write` calls after writing its own files."""
 
 
 @dataclass
@@ -108,13 +110,35 @@ class Results:
     def write(self, directory: str | Path, writers: Iterable[Writer] = ()) -> Path:
         """Write trajectory.csv, summary.json and whatever ``writers`` add, all or nothing.
 
+        Each writer is called first; one that returns a wait (a writer in another process, which
+        writes while this one writes the CSV) is waited for at the end, in order.
+
         An existing ``directory`` is replaced only if it is empty or an earlier run folder holding
         nothing else (:func:`crane_sim.io.folders.staged_folder`); anything else raises
         OutputFolderError and is left untouched.
         """
         with staged_folder(directory, "run") as staging:
-            self.write_csv(staging / "trajectory.csv")
-            for writer in writers:
-                writer(self, staging)
-            self.write_summary(staging / "summary.json")
+            waits = [writer(self, staging) for writer in writers]  # forked ones draw meanwhile
+            failure = None
+            try:
+                self.write_csv(staging / "trajectory.csv")
+                self.write_summary(staging / "summary.json")
+            except BaseException as exc:  # still wait for every writer below
+                failure = exc
+            errors = _wait_all(waits)
+            if failure is not None or errors:
+                raise failure or errors[0]
         return Path(directory)
+
+
+def _wait_all(waits: Iterable[Callable[[], None] | None]) -> list[BaseException]:
+    """Wait for every writer in turn, also after one failed (none may still write into the
+    staging folder when it is removed); their errors in order."""
+    errors = []
+    for wait in waits:
+        try:
+            if wait is not None:
+                wait()
+        except BaseException as exc:
+            errors.append(exc)
+    return errors
