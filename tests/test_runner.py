@@ -130,7 +130,10 @@ def test_a_writer_that_returns_a_wait_is_waited_for_after_the_csv_and_summary(tm
 
         return wait
 
-    target = results.write(tmp_path / "run", writers=[forked])
+    def in_process(_results, folder: Path) -> Path:  # as write_recording: returns its path
+        return folder / "recording.rrd"
+
+    target = results.write(tmp_path / "run", writers=[forked, in_process])
     assert seen == [("start", []), ("wait", ["summary.json", "trajectory.csv"])]
     assert (target / "figure.png").read_bytes() == b"drawn"
 

@@ -39,9 +39,10 @@ ROTARY_INPUTS = ("M_b", "F", "M_w")
 TRAJECTORY_COLUMNS = trajectory_columns(ROTARY_COORDINATES, ROTARY_INPUTS)
 """The columns of the shipped rotary crane's trajectory.csv (models/crane.urdf)."""
 
-Writer = Callable[["Results", Path], Callable[[], None] | None]
-"""Writes into a run's staging folder; one that works elsewhere (a forked process) returns what
-waits for it to finish, which :meth:`Results.write` calls after writing its own files."""
+Writer = Callable[["Results", Path], Any]
+"""Writes into a run's staging folder (e.g. :func:`crane_sim.io.plots.write_figures`); one that
+works elsewhere (a forked process) returns a callable that waits for it to finish, which
+:meth:`Results.write` calls after writing its own files. Other return values are ignored."""
 
 
 @dataclass
@@ -131,13 +132,13 @@ class Results:
         return Path(directory)
 
 
-def _wait_all(waits: Iterable[Callable[[], None] | None]) -> list[BaseException]:
+def _wait_all(waits: Iterable[Any]) -> list[BaseException]:
     """Wait for every writer in turn, also after one failed (none may still write into the
     staging folder when it is removed); their errors in order."""
     errors = []
     for wait in waits:
         try:
-            if wait is not None:
+            if callable(wait):  # what other writers return (their paths) is not waited for
                 wait()
         except BaseException as exc:
             errors.append(exc)
