@@ -8,6 +8,10 @@ process and its writer children) is printed too: on a 2-core machine shared with
 time depends on what else runs, and wall time cannot fall below CPU time / 2. The load average
 before and after is printed with them. Target (issue 13): <= 1.0 s wall.
 
+What no drawing can remove is printed last: the CPU time of importing each writer's module in a
+fresh process beyond what the command imports before it forks them, added to the floor's CPU time
+and spread perfectly over two cores, is a lower bound of the command's wall time.
+
 "Warm" includes Python's bytecode: the package's modules are compiled once into a cache folder of
 this run (PYTHONPYCACHEPREFIX), as an installed package or a writable checkout has them, even where
 PYTHONDONTWRITEBYTECODE is set (compiling crane_sim's modules anew costs every run ~0.15 s of CPU);
@@ -50,6 +54,29 @@ def timed(args: list[str], env: dict[str, str]) -> tuple[float, float]:
     return wall, cpu
 
 
+IMPORTS = {
+    "python + numpy + what the writers share (forked from)": "import crane_sim.cli, "
+    "crane_sim.io.wind_series, crane_sim.model.urdf, crane_sim.plan.paths",
+    "the figure writer (matplotlib)": "import crane_sim.io.plots",
+    "the recording writer (rerun)": "import crane_sim.io.rerun_log",
+}
+"""What each process of the command imports; the writers' own part is theirs minus the first."""
+
+
+def import_cpu(env: dict[str, str], repeats: int) -> dict[str, float]:
+    """Median CPU seconds of a fresh ``python -c <imports>`` per entry of IMPORTS."""
+    out = {}
+    for name, code in IMPORTS.items():
+        samples = []
+        for _ in range(repeats):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([sys.executable, "-c", code], check=True, env=env)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            samples.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+        out[name] = statistics.median(samples)
+    return out
+
+
 def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -76,6 +103,7 @@ def main() -> None:
         for _ in range(options.repeats):
             for name, args in runs.items():
                 samples[name].append(timed(args, env))
+        imports = import_cpu(env, options.repeats)
     wall = {name: statistics.median(w for w, _ in s) for name, s in samples.items()}
     cpu = {name: statistics.median(c for _, c in s) for name, s in samples.items()}
     cache = "no bytecode cache" if options.no_bytecode_cache else "bytecode cached"
@@ -86,6 +114,15 @@ def main() -> None:
         ratio = f"   ratio to the floor {wall[name] / wall[floor]:.2f}x" if name != floor else ""
         print(f"  {name:34s} {wall[name]:6.2f} s wall  {cpu[name]:6.2f} s CPU{ratio}")
     print("  target: <= 1.0 s wall with all outputs")
+    shared, *writers = imports.values()
+    own = [total - shared for total in writers]
+    for name, mine in zip(list(imports)[1:], own, strict=True):
+        print(f"  importing {name}: {mine:.2f} s CPU of its own")
+    bound = (cpu[floor] + sum(own)) / 2
+    print(
+        f"  so no drawing at all would still take >= {bound:.2f} s wall on 2 cores: the floor's "
+        f"{cpu[floor]:.2f} s CPU and the writers' imports, spread perfectly on both"
+    )
 
 
 if __name__ == "__main__":
