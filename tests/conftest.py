@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's crane and its two maneuvers (section 6.2)."""
+"""Shared fixtures: the paper's crane and its two maneuvers (section 6.2); the order of the modules."""
 
 from __future__ import annotations
 
@@ -12,6 +12,30 @@ from crane_sim.plan.paths import make_path
 PAPER_START = (5.0, 0.0, -5.0)
 PAPER_TARGET = (-2.0, 2.0, -2.0)
 MANEUVERS = {"maneuver1": "cylindrical", "maneuver2": "line"}
+SLOWEST_FIRST = (
+    "test_sweep_dask.py",
+    "test_planners.py",
+    "test_notebooks.py",
+    "test_compiled_loop.py",
+    "test_packaging.py",
+    "test_codegen.py",
+    "test_outputs.py",
+    "test_plan_cranes.py",
+    "test_fuzz_scenario.py",
+    "test_output_folders.py",
+)
+"""The modules that take longest (wall time, measured with --durations), longest first.
+
+The README's command runs the modules on two pytest-xdist workers, a module on one worker
+(``--dist loadfile``, so a module's fixtures are built once), handed out in collection order
+(``--no-loadscope-reorder``): the long modules go first and the many short ones fill the gaps, so
+neither worker is left with one long module at the end. A module missing here just runs later."""
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Run the modules of :data:`SLOWEST_FIRST` first, in that order; the rest as collected."""
+    rank = {name: k for k, name in enumerate(SLOWEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: keeps test order
 
 
 @pytest.fixture(scope="session")
