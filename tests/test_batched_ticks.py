@@ -12,12 +12,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
+from crane_sim.io import plots
 from crane_sim.io.batched_ticks import batch_ticks
 from crane_sim.io.panel_axes import PanelAxes
-from crane_sim.io.plots import style_axes
+from crane_sim.io.plots import Curve, Panel, style_axes
 
-SAME_PIXEL = 12
-"""Largest difference of a pixel's channel [0-255]: antialiasing of the grid, not a moved label."""
+SAME_PIXEL = 0
+"""Largest difference of a pixel's channel [0-255]: none, the batched drawing is matplotlib's own
+(its grid lines clipped to the axes as a tick's are; 8/255 where they were not)."""
 
 
 def _time_panel(ax: Any) -> None:
@@ -49,12 +51,17 @@ def _label_right(ax: Any) -> None:
     ax.yaxis.set_label_position("right")  # left to matplotlib, which places it by the far spine
 
 
+def _moved_spine(ax: Any) -> None:
+    _time_panel(ax)
+    ax.spines["bottom"].set_position(("outward", 9))  # ticks, labels and x label move with it
+
+
 def _styled_ticks(ax: Any) -> None:
     _time_panel(ax)
     ax.tick_params(labelsize=6, colors="tab:red", length=7, width=2, direction="inout")
 
 
-BUILDS = [_time_panel, _equal_aspect, _offset, _log, _label_right, _styled_ticks]
+BUILDS = [_time_panel, _equal_aspect, _offset, _log, _label_right, _moved_spine, _styled_ticks]
 
 
 def _render(
@@ -73,7 +80,15 @@ def _render(
 
 @pytest.mark.parametrize(
     ("build", "batched_axes"),
-    [(_time_panel, "xy"), (_equal_aspect, "xy"), (_offset, "x"), (_log, "x"), (_label_right, "x")],
+    [
+        (_time_panel, "xy"),
+        (_equal_aspect, "xy"),
+        (_offset, "x"),
+        (_log, "x"),
+        (_label_right, "x"),
+        (_moved_spine, "xy"),
+        (_styled_ticks, "xy"),
+    ],
 )
 def test_batched_ticks_draw_the_same_image(build: Callable[[Any], None], batched_axes: str) -> None:
     own, _ = _render(build, batched=False)
@@ -112,3 +127,36 @@ def test_panel_axes_make_no_tick_until_one_is_asked_for() -> None:
     assert tick.tick1line.get_markersize() == 7
     assert tick.gridline.get_visible()
     assert tick.gridline.get_clip_box() is not None  # clipped to the axes as matplotlib's
+
+
+def test_a_run_figure_is_the_image_matplotlibs_own_ticks_draw(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A whole figure (PanelAxes, batched ticks and labels, write_png): matplotlib's pixels."""
+    from PIL import Image
+
+    t = np.linspace(0.0, 20.0, 401)
+    panels = [
+        Panel(r"$M_w$ [N·m]", (Curve(300.0 * np.sin(t), "run"),), (250.0, -250.0), "use 83 %"),
+        Panel(r"$\dot{s}$ [1/s]", (Curve(np.cos(t) / 7.0, "run"),)),
+        Panel("F [kN]", (Curve(-0.004 * t**2),)),
+    ]
+
+    def draw(name: str) -> np.ndarray:
+        path = plots.time_figure(t, panels, "Fig. 0: a test", tmp_path / name, ncols=2,
+                                 marks=(5.0, 15.0))  # fmt: skip
+        with Image.open(path) as image:
+            return np.asarray(image.convert("RGB"))
+
+    ours = draw("ours.png")
+
+    def matplotlib_save(fig: Figure, path: Any) -> Any:
+        fig.set_dpi(plots.DPI)
+        FigureCanvasAgg(fig)
+        fig.savefig(path, dpi=plots.DPI)
+        return path
+
+    monkeypatch.setattr(plots, "save_figure", matplotlib_save)
+    own = draw("own.png")
+    assert ours.shape == own.shape
+    np.testing.assert_array_equal(ours, own)

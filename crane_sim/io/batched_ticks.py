@@ -5,14 +5,15 @@ a grid line and two labels, each a full artist created and drawn one by one. In 
 run they are ~80 % of the drawing time (a 4 × 2 grid of panels has ~120 ticks). Just before a
 figure is rendered, :func:`batch_ticks` replaces them on each plain 2D axis with
 
-* one line of all the grid lines (NaN-separated segments),
-* one line of all the tick marks (the tick's own marker, size and width),
+* one line of all the grid lines (NaN-separated segments; the first tick's own grid line, clipped
+  to the axes as it is),
+* one line of all the tick marks (the first tick's own mark: marker, size and width),
 * one artist of all the tick labels (the tick's own font, colour and pad; each distinct label
   laid out once per figure: :mod:`crane_sim.io.tick_labels`),
 
 at the locations and with the labels of the axis' own locator and formatter, and places the axis
-label where matplotlib would (beyond the tick labels' extent by the label pad). The figure shows
-the same ticks, grid and labels in the same places. An axis that is not linear, has minor ticks,
+label where matplotlib would (beyond the tick labels' extent by the label pad). The image is
+matplotlib's own, pixel for pixel (tests/test_batched_ticks.py). An axis that is not linear, has minor ticks,
 ticks or its label on the far side, rotated labels or an offset text ("1e-5") is left to
 matplotlib.
 """
@@ -105,20 +106,19 @@ def _batch_axis(axis: Axis, renderer: Any, layouts: LabelLayouts) -> None:
     _place_label(axis, extents)
 
 
-def _add_line(ax: Any, like: Line2D, data: tuple[np.ndarray, np.ndarray], zorder: float) -> None:
-    """A line styled as the tick's ``like`` (its transform, colour, marker), if visible, unclipped
-    as a tick's lines are.
+def _add_line(ax: Any, line: Line2D, data: tuple[np.ndarray, np.ndarray], zorder: float) -> None:
+    """The tick's own ``line`` (its transform, colour, marker, clip), if visible, moved to every
+    location and drawn by the axes (the tick itself is drawn no more).
 
     Added as a plain artist: ``add_line`` would count the locations as data and move the limits.
     """
-    if not like.get_visible():
+    if not line.get_visible():
         return
-    line = Line2D([], [])
-    line.update_from(like)
+    clipped = line.get_clip_box() is not None or line.get_clip_path() is not None
     line.set_data(*data)
     line.set_zorder(zorder)
     ax.add_artist(line)
-    line.set_clip_on(False)  # add_artist clips to the axes: the tick marks lie outside
+    line.set_clip_on(clipped)  # add_artist clips to the axes: a grid line is, a tick mark is not
 
 
 def _place_label(axis: Axis, extents: list[transforms.Bbox]) -> None:
@@ -129,12 +129,20 @@ def _place_label(axis: Axis, extents: list[transforms.Bbox]) -> None:
     dpi = fig.dpi
     pad = axis.labelpad * dpi / 72
     if axis.axis_name == "x":
-        spine = ax.spines.get("bottom", ax).get_window_extent()
-        edge = transforms.Bbox.union([*extents, spine]).y0 - pad
+        edge = transforms.Bbox.union([*extents, _spine_extent(ax, "bottom")]).y0 - pad
         shift = transforms.ScaledTranslation(0, (edge - ax.bbox.y0) / dpi, fig.dpi_scale_trans)
         axis.set_label_coords(0.5, 0.0, transform=ax.transAxes + shift)
     else:
-        spine = ax.spines.get("left", ax).get_window_extent()
-        edge = transforms.Bbox.union([*extents, spine]).x0 - pad
+        edge = transforms.Bbox.union([*extents, _spine_extent(ax, "left")]).x0 - pad
         shift = transforms.ScaledTranslation((edge - ax.bbox.x0) / dpi, 0, fig.dpi_scale_trans)
         axis.set_label_coords(0.0, 0.5, transform=ax.transAxes + shift)
+
+
+def _spine_extent(ax: Any, side: str) -> transforms.Bbox:
+    """The extent of ``ax``'s spine on ``side`` without tick marks (matplotlib's has none of a
+    batched axis): the axes' edge for a spine in its place (``Spine.get_window_extent`` would make
+    a minor Tick to find none), else what the spine says."""
+    spine = ax.spines.get(side)
+    if spine is None or spine.get_position() == ("outward", 0.0):
+        return ax.bbox
+    return spine.get_window_extent()
