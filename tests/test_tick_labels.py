@@ -105,10 +105,11 @@ def test_layouts_are_made_once_per_distinct_label_and_anew_at_another_dpi() -> N
     like = _like(fig, STYLES[0])
     like.set_figure(fig)
     renderer = canvas.get_renderer()
-    first = layouts.get(like, "10", renderer)
-    assert layouts.get(like, "10", renderer) is first
-    assert layouts.get(like, "0", renderer) is not first
+    first, again, zero = layouts.get(like, ["10", "10", "0"], renderer)
+    assert again is first
+    assert zero is not first
+    assert layouts.get(like, ["10"], renderer) == [first]
     fig.set_dpi(2 * fig.dpi)
     renderer = canvas.get_renderer()
-    doubled = layouts.get(like, "10", renderer)
+    (doubled,) = layouts.get(like, ["10"], renderer)
     np.testing.assert_allclose(np.array(doubled.extent), 2 * np.array(first.extent), atol=1.0)

@@ -1,9 +1,11 @@
-"""A rendered image written as a PNG file, fast: no row filters, zlib at its fastest level.
+"""A rendered image written as a PNG file, fast: no row filters, deflated by ISA-L at level 1.
 
 Pillow (matplotlib's PNG writer) tries its five row filters on every row to pick the best; on a
 figure (mostly white, thin lines) that costs ~2/3 of the writing time and buys nothing at zlib's
 fastest level. :func:`write_png` writes rows unfiltered (PNG filter type 0), 8-bit RGB when every
-pixel is opaque (a figure: a quarter fewer bytes to compress), RGBA otherwise.
+pixel is opaque (a figure: a quarter fewer bytes to compress), RGBA otherwise. The image data is
+a zlib stream as the PNG format has it, made by Intel's ISA-L (``isal.isal_zlib``): ~5x faster than
+zlib's fastest level on a run's figures (6 against 31 ms for fig5_motion), and a few % smaller.
 """
 
 from __future__ import annotations
@@ -13,11 +15,12 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+from isal import isal_zlib
 
 __all__ = ["PNG_COMPRESSION", "write_png"]
 
 PNG_COMPRESSION = 1
-"""zlib level of the image data: the fastest; a figure's file is about as large as at level 6."""
+"""ISA-L level of the image data (0-3): level 0 is no faster on a figure and ~20 % larger."""
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _COLOR_TYPES = {3: 2, 4: 6}  # channels -> PNG colour type (truecolour, truecolour with alpha)
 
@@ -38,7 +41,7 @@ def write_png(path: Path, rgba: np.ndarray) -> Path:
     pixels = rows[:, 1:].reshape(height, width, channels)  # a view: splits a contiguous axis
     pixels[...] = image[..., :channels]  # the one copy
     header = struct.pack(">IIBBBBB", width, height, 8, _COLOR_TYPES[channels], 0, 0, 0)
-    data = zlib.compress(rows, PNG_COMPRESSION)  # the array itself: no copy to bytes
+    data = isal_zlib.compress(rows, PNG_COMPRESSION)  # the array itself: no copy to bytes
     Path(path).write_bytes(
         _SIGNATURE + _chunk(b"IHDR", header) + _chunk(b"IDAT", data) + _chunk(b"IEND", b"")
     )

@@ -63,18 +63,21 @@ class LabelLayouts:
         self._dpi = 0.0
         self._layouts: dict[tuple[Any, ...], _Layout] = {}
 
-    def get(self, like: Text, text: str, renderer: Any) -> _Layout:
-        """The layout of ``text`` in the style of the template ``like``, drawn by ``renderer``."""
+    def get(self, like: Text, texts: Sequence[str], renderer: Any) -> list[_Layout]:
+        """The layouts of ``texts`` in the style of the template ``like``, drawn by ``renderer``."""
         dpi = like.get_figure(root=True).dpi
         if self._renderer is None or self._renderer() is not renderer or self._dpi != dpi:
             self._renderer, self._dpi, self._layouts = weakref.ref(renderer), dpi, {}
-        key = (text, like.get_fontproperties(), like.get_horizontalalignment(),
-               like.get_verticalalignment(), like.get_rotation(), like.get_fontfeatures(),
-               like.get_language())  # fmt: skip
-        layout = self._layouts.get(key)
-        if layout is None:
-            layout = self._layouts[key] = _lay_out(like, text, renderer)
-        return layout
+        style = (like.get_fontproperties(), like.get_horizontalalignment(),
+                 like.get_verticalalignment(), like.get_rotation(), like.get_fontfeatures(),
+                 like.get_language())  # fmt: skip
+        layouts = []
+        for text in texts:
+            layout = self._layouts.get((text, *style))
+            if layout is None:
+                layout = self._layouts[(text, *style)] = _lay_out(like, text, renderer)
+            layouts.append(layout)
+        return layouts
 
 
 def _lay_out(like: Text, text: str, renderer: Any) -> _Layout:
@@ -122,10 +125,11 @@ class TickLabels(martist.Artist):
 
     def _placed(self, renderer: Any) -> list[tuple[float, float, int, _Layout]]:
         """(x, y) in pixels, index and layout of every label at a finite position."""
-        xy = self._like.get_transform().transform(self._points)
+        xy = self._like.get_transform().transform(self._points).tolist()
+        layouts = self._layouts.get(self._like, self._texts, renderer)
         return [
-            (float(x), float(y), k, self._layouts.get(self._like, self._texts[k], renderer))
-            for k, (x, y) in enumerate(xy)
+            (x, y, k, layout)
+            for k, ((x, y), layout) in enumerate(zip(xy, layouts, strict=True))
             if math.isfinite(x) and math.isfinite(y)
         ]
 
