@@ -37,7 +37,7 @@ _GLYPH_API = hasattr(ft2font, "RenderMode") and all(
     hasattr(ft2font.FT2Font, name) for name in ("_layout", "_set_transform", "_render_glyph")
 )
 """matplotlib >= 3.11 renders text glyph by glyph through these; older ones are drawn by Text."""
-_UNROTATED = np.array([[0x10000, 0], [0, 0x10000]])
+_UNROTATED = ((0x10000, 0), (0, 0x10000))
 """FreeType's 16.16 transform of an unrotated glyph (matplotlib's own for angle 0)."""
 _SUBPIXELS = 0x40
 """FreeType's 26.6 fixed point: 64 sub-pixels per pixel."""
@@ -160,21 +160,24 @@ class TickLabels(martist.Artist):
         gc.set_antialiased(like.get_antialiased())
         gc.set_snap(like.get_snap())
         like._set_gc_clip(gc)
+        sized: set[Any] = set()  # fonts at the labels' size (FreeType's set_size: ~30 µs a call)
         for x, y, k, layout in placed:
             if layout.glyphs is None:
                 like.set_text(self._texts[k])
                 like.set_position(self._points[k])
                 like.draw(renderer)
+                sized.clear()  # the Text may have sized a font it shares with the labels
             else:
-                _draw_glyphs(renderer, gc, x, y, layout, like.get_fontproperties())
+                _draw_glyphs(renderer, gc, x, y, layout, like.get_fontproperties(), sized)
         gc.restore()
         self.stale = False
 
 
 def _draw_glyphs(renderer: RendererAgg, gc: Any, x: float, y: float, layout: _Layout,
-                 prop: Any) -> None:  # fmt: skip
+                 prop: Any, sized: set[Any]) -> None:  # fmt: skip
     """``layout``'s glyphs at the label position (x, y): the arithmetic of matplotlib 3.11's
-    ``Text.draw`` and ``RendererAgg._draw_text_glyphs_and_boxes`` for an unrotated line."""
+    ``Text.draw`` and ``RendererAgg._draw_text_glyphs_and_boxes`` for an unrotated line, each
+    font set to the size once (matplotlib sets it for every glyph; ``sized`` are those set)."""
     height = renderer.height
     line_x = layout.origin[0] + x
     line_y = renderer.get_canvas_width_height()[1] - (layout.origin[1] + y)  # y downwards
@@ -182,7 +185,9 @@ def _draw_glyphs(renderer: RendererAgg, gc: Any, x: float, y: float, layout: _La
     flags = get_hinting_flag()
     mode = ft2font.RenderMode.NORMAL if gc.get_antialiased() else ft2font.RenderMode.MONO
     for font, index, dx, dy in layout.glyphs:
-        font.set_size(size, dpi)
+        if font not in sized:
+            font.set_size(size, dpi)
+            sized.add(font)
         font._set_transform(
             _UNROTATED,
             [round(_SUBPIXELS * (line_x + dx)), round(_SUBPIXELS * (height - line_y + dy))],
