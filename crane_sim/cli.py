@@ -34,7 +34,7 @@ from crane_sim.io.folders import (
     check_output_folder,
     claim_folder,
 )
-from crane_sim.io.forked import ForkedWriter, as_writer
+from crane_sim.io.forked import ForkedWriter, Sent, as_writer
 
 if TYPE_CHECKING:
     from crane_sim.io.results import Results
@@ -635,18 +635,18 @@ def _solve_and_write(
         bar.update()
         forked = [writer for _, writer in writers]
 
-        def staged(k: int) -> Callable[[Results, Path], Callable[[], None]]:
-            write = as_writer(forked, k)  # hands the results to every writer, waits for the k-th
+        def advance(k: int) -> Callable[[], None]:
+            def then() -> None:  # the k-th writer is done: the label says what runs now
+                bar.set_description_str(stages[k + 2], refresh=False)
+                bar.update()
 
-            def call(results: Results, staging: Path) -> Callable[[], None]:
-                wait = write(results, staging)
+            return then
 
-                def finish() -> None:  # after trajectory.csv and summary.json
-                    wait()
-                    bar.set_description_str(stages[k + 2], refresh=False)
-                    bar.update()
+        def staged(k: int) -> Callable[[Results, Path], Sent]:
+            write = as_writer(forked, k, advance(k))  # hands the results to every writer
 
-                return finish
+            def call(results: Results, staging: Path) -> Sent:
+                return write(results.arrays_only(), staging)  # no solver objects to unpickle
 
             return call
 
@@ -1137,8 +1137,13 @@ def main(argv: list[str] | None = None) -> int:
                 writer.cancel()
 
 
+SOLVING_COMMANDS = ("run", "validate", "sweep", "plan")
+"""The commands that load a crane (Pinocchio, casadi's kernels): imported with Ctrl-C held."""
+
+
 def _main(argv: list[str], early: dict[str, ForkedWriter], received: list[int]) -> int:
-    parser = build_parser()
+    with _interrupt_after():  # the sweep help's MAX_CASES imports the studies, Pinocchio with them
+        parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command == "run" and args.spawn and args.no_rerun:
@@ -1147,6 +1152,9 @@ def _main(argv: list[str], early: dict[str, ForkedWriter], received: list[int]) 
         return exc.code if isinstance(exc.code, int) else EXIT_BAD_INPUT
     args.early_writers = early
     try:
+        if args.command in SOLVING_COMMANDS:  # (run: after its writers are forked)
+            with _interrupt_after():  # a Ctrl-C inside a C extension's import can crash it
+                import crane_sim.runner  # noqa: F401 — Pinocchio, the kernels
         return args.handler(args, sys.stdout)
     except CraneSimError as exc:
         if received:  # a failure the interrupt caused (a solver stopped mid-call)

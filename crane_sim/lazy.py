@@ -14,9 +14,12 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 
-def lazy_exports(package: str, exports: Mapping[str, str]) -> Callable[[str], Any]:
-    """A module ``__getattr__`` for ``package`` that imports ``exports[name]`` (a submodule's
-    dotted name) on first access of ``name``, keeps the value in the package and returns it."""
+def lazy_exports(
+    package: str, exports: Mapping[str, str]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """A module's ``__getattr__`` and ``__dir__`` for ``package``: the first imports
+    ``exports[name]`` (a submodule's dotted name) on first access of ``name``, keeps the value in
+    the package and returns it; the second lists the exports with what the package defines."""
 
     def __getattr__(name: str) -> Any:
         if name not in exports:
@@ -25,4 +28,7 @@ def lazy_exports(package: str, exports: Mapping[str, str]) -> Callable[[str], An
         setattr(importlib.import_module(package), name, value)
         return value
 
-    return __getattr__
+    def __dir__() -> list[str]:
+        return sorted({*vars(importlib.import_module(package)), *exports})
+
+    return __getattr__, __dir__

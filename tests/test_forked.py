@@ -24,11 +24,16 @@ def refuse(results: dict, folder: Path) -> None:
 
 def test_writers_write_in_parallel_and_report_back(tmp_path: Path) -> None:
     writers = [ForkedWriter("test_forked", "write_text", name=f"{k}.txt") for k in range(3)]
-    waits = [as_writer(writers, k)({"text": "hello"}, tmp_path) for k in range(3)]
-    for wait in waits:
-        wait()
+    done: list[int] = []
+    sent = [
+        as_writer(writers, k, lambda k=k: done.append(k))({"text": "hi"}, tmp_path)
+        for k in range(3)
+    ]
+    for each in sent:
+        each.wait()
+    assert done == [0, 1, 2]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["0.txt", "1.txt", "2.txt"]
-    assert (tmp_path / "2.txt").read_text() == "hello"
+    assert (tmp_path / "2.txt").read_text() == "hi"
 
 
 def test_cancelled_writers_end_without_writing(tmp_path: Path) -> None:

@@ -7,6 +7,7 @@ Every import is counted, also those inside functions (a lazy import is still a d
 from __future__ import annotations
 
 import ast
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -60,7 +61,19 @@ def imported_modules(source: str, module: str) -> list[tuple[int, str]]:
                 found += [(node.lineno, f"{name}.{alias.name}") for alias in node.names]
             else:
                 found.append((node.lineno, name))
+        elif _is_exports(node):  # a package's names imported on first use (crane_sim.lazy)
+            found += [(value.lineno, value.value) for value in node.value.values]
     return found
+
+
+def _is_exports(node: ast.AST) -> bool:
+    """``_EXPORTS = {"name": "crane_sim.module", ...}``, the table of :func:`lazy_exports`."""
+    return (
+        isinstance(node, ast.Assign)
+        and [getattr(target, "id", None) for target in node.targets] == ["_EXPORTS"]
+        and isinstance(node.value, ast.Dict)
+        and all(isinstance(v, ast.Constant) and isinstance(v.value, str) for v in node.value.values)
+    )
 
 
 def violations(root: Path) -> list[str]:
@@ -100,6 +113,7 @@ def test_no_wing_imports_a_higher_one() -> None:
         ("control", "def f():\n    from crane_sim.io import results\n", "control imports io"),
         ("inverse", "from ..runner import run\n", "inverse imports runner"),
         ("plan", "import crane_sim\n", "plan imports crane_sim"),
+        ("model", '_EXPORTS = {"run": "crane_sim.runner"}\n', "model imports runner"),
     ],
 )
 def test_the_check_catches_an_import_against_the_order(tmp_path, wing, source, expected) -> None:
@@ -129,3 +143,54 @@ def test_a_writer_imports_neither_the_crane_model_nor_casadi(module: str, needs:
         [sys.executable, "-c", probe], capture_output=True, text=True, check=True
     ).stdout.split()
     assert found == [needs], f"{module} imports {found}"
+
+
+def test_a_writer_unpickles_closed_loop_results_without_the_crane_model(tmp_path: Path) -> None:
+    """What the command line sends its writers (Results.arrays_only) of a closed loop, whose
+    results hold the feedforward solution (with its crane), unpickles without Pinocchio."""
+    from crane_sim.io.scenario import load_scenario
+    from crane_sim.runner import run
+
+    scenario = load_scenario(PACKAGE.parent / "scenarios" / "wind_gust.toml")
+    results = run(scenario.with_overrides(dt=0.05))
+    assert "feedforward" in results.extra  # what would pull the crane model in
+    (tmp_path / "results.pickle").write_bytes(pickle.dumps(results.arrays_only()))
+    probe = (
+        "import pickle, sys; import crane_sim.io.plots, crane_sim.io.rerun_log; "
+        f"r = pickle.loads(open({str(tmp_path / 'results.pickle')!r}, 'rb').read()); "
+        "print(sorted(r.extra), 'pinocchio' in sys.modules, 'crane_sim.model.crane' in sys.modules)"
+    )
+    found = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert found == ["['reactions',", "'reference',", "'suspension',", "'swing']", "False", "False"]
+
+
+LAZY_PACKAGES = (
+    "crane_sim",
+    "crane_sim.model",
+    "crane_sim.plan",
+    "crane_sim.control",
+    "crane_sim.io",
+    "crane_sim.studies",
+)
+
+
+@pytest.mark.parametrize("package", LAZY_PACKAGES)
+def test_a_lazy_package_names_each_export_once_in_all_three_lists(package: str) -> None:
+    """__all__, the table of lazy exports and the imports for type checkers list the same names,
+    each from the module the table names (the three are kept by hand)."""
+    path = PACKAGE.parent / Path(*package.split(".")) / "__init__.py"
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    exports = next(node for node in tree.body if _is_exports(node))
+    table = {
+        k.value: v.value for k, v in zip(exports.value.keys, exports.value.values, strict=True)
+    }
+    names = next(
+        n for n in tree.body
+        if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", None) == "__all__"
+    )  # fmt: skip
+    checked = next(n for n in tree.body if isinstance(n, ast.If))  # if TYPE_CHECKING:
+    typed = {alias.name: node.module for node in checked.body for alias in node.names}
+    assert sorted(ast.literal_eval(names.value)) == sorted(table)
+    assert typed == table

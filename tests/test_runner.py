@@ -115,56 +115,67 @@ def test_results_write_is_all_or_nothing(tmp_path) -> None:
     assert (target / "trajectory.csv").stat().st_size > 100_000
 
 
-def test_a_writer_that_returns_a_wait_is_waited_for_after_the_csv_and_summary(tmp_path) -> None:
+class Elsewhere:
+    """A writer's Pending (as a forked one returns): records its waits and cancels."""
+
+    def __init__(self, name: str, log: list[str], folder: Path, fails: bool = False) -> None:
+        self.name, self.log, self.folder, self.fails = name, log, folder, fails
+
+    def wait(self) -> None:
+        self.log.append(f"wait {self.name}: {sorted(p.name for p in self.folder.iterdir())}")
+        if self.fails:
+            raise RuntimeError(f"{self.name}: disk full")
+        (self.folder / f"{self.name}.png").write_bytes(b"drawn")
+
+    def cancel(self) -> None:
+        self.log.append(f"cancel {self.name}")
+
+
+def test_a_pending_writer_is_waited_for_after_the_csv_and_summary(tmp_path) -> None:
     """A forked writer gets the results before trajectory.csv is written (it draws meanwhile) and
-    is waited for after summary.json, inside the staging folder, before it is swapped in."""
+    is waited for after summary.json, inside the staging folder, before it is swapped in; what
+    an in-process writer returns (its path) is not waited for."""
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
-    seen: list[tuple[str, list[str]]] = []
+    log: list[str] = []
 
-    def forked(_results, folder: Path):
-        seen.append(("start", sorted(p.name for p in folder.iterdir())))
-
-        def wait() -> None:
-            seen.append(("wait", sorted(p.name for p in folder.iterdir())))
-            (folder / "figure.png").write_bytes(b"drawn")
-
-        return wait
+    def forked(_results, folder: Path) -> Elsewhere:
+        log.append(f"start: {sorted(p.name for p in folder.iterdir())}")
+        return Elsewhere("figures", log, folder)
 
     def in_process(_results, folder: Path) -> Path:  # as write_recording: returns its path
         return folder / "recording.rrd"
 
     target = results.write(tmp_path / "run", writers=[forked, in_process])
-    assert seen == [("start", []), ("wait", ["summary.json", "trajectory.csv"])]
-    assert (target / "figure.png").read_bytes() == b"drawn"
+    assert log == [
+        "start: []",
+        "wait figures: ['summary.json', 'trajectory.csv']",
+    ]
+    assert (target / "figures.png").read_bytes() == b"drawn"
 
 
-def test_every_writer_is_waited_for_before_a_failed_folder_is_removed(tmp_path) -> None:
-    """A writer's failure (or the CSV's) is raised only after the others have finished: none may
-    still write into the staging folder when it is removed (it would be left behind)."""
+def test_a_failure_cancels_every_writer_before_the_folder_is_removed(tmp_path) -> None:
+    """A writer's failure, the CSV's or an interrupt cancels (stops and reaps) every pending
+    writer before the staging folder is removed: none still writes into it (it would be left
+    behind), and an interrupt does not wait for the drawing."""
     results = run(load_scenario(SCENARIOS / "maneuver2_line.toml").with_overrides(method="flat"))
-    waited: list[str] = []
-
-    def failing(_results, _folder):
-        def wait() -> None:
-            waited.append("failing")
-            raise RuntimeError("figures: disk full")
-
-        return wait
-
-    def slow(_results, folder: Path):
-        return lambda: waited.append("slow")
-
+    log: list[str] = []
+    writers = [
+        lambda _r, folder: Elsewhere("figures", log, folder, fails=True),
+        lambda _r, folder: Elsewhere("recording", log, folder),
+    ]
     with pytest.raises(RuntimeError, match="figures: disk full"):
-        results.write(tmp_path / "run", writers=[failing, slow])
-    assert waited == ["failing", "slow"]
+        results.write(tmp_path / "run", writers=writers)
+    assert [entry.split(":")[0] for entry in log] == [
+        "wait figures", "cancel figures", "cancel recording"
+    ]  # fmt: skip
     assert list(tmp_path.iterdir()) == []
 
-    waited.clear()
+    log.clear()
     columns = dict(results.columns, M_b=np.full(results.t.size, "x", dtype=object))
     unwritable = Results(columns=columns, summary=results.summary)  # a column the CSV cannot hold
     with pytest.raises(TypeError):
-        unwritable.write(tmp_path / "run", writers=[slow])
-    assert waited == ["slow"] and list(tmp_path.iterdir()) == []
+        unwritable.write(tmp_path / "run", writers=writers[1:])
+    assert log == ["cancel recording"] and list(tmp_path.iterdir()) == []
 
 
 def test_rope_longer_than_the_hoist_allows_is_out_of_reach() -> None:

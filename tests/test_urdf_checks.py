@@ -52,7 +52,7 @@ CASES = {
     "bad number": (
         CRANE.replace('<mass value="10.0"/>', '<mass value="ten"/>'),
         "",
-        "link 'trolley': could not convert string to float: 'ten'",
+        "link 'trolley' <inertial> <mass>: value = 'ten' is not a number",
     ),
     "origin not finite": (  # urdfdom would reject it, in its own words
         CRANE.replace('<origin xyz="0 0 0.1" rpy="0 0 0"/>', '<origin xyz="0 0 inf" rpy="0 0 0"/>'),
@@ -114,6 +114,11 @@ CASES = {
         CRANE.replace('iyy="470.0" ', ""),
         "",
         "link 'bridge' <inertial> has <inertia> without iyy; write <inertia ixx=\"...\" ixy=",
+    ),
+    "mass value empty": (  # yourdfpy: "could not convert string to float: ''", naming nothing
+        CRANE.replace('<mass value="10.0"/>', '<mass value=""/>'),
+        "",
+        "link 'trolley' <inertial> <mass>: value = '' is not a number",
     ),
     "negative mass": (
         CRANE.replace('<mass value="10.0"/>', '<mass value="-10.0"/>'),
@@ -209,6 +214,19 @@ CASES = {
 @pytest.mark.parametrize(("urdf", "crane", "expected"), CASES.values(), ids=CASES.keys())
 def test_a_broken_crane_is_one_line_naming_the_element(tmp_path, urdf, crane, expected) -> None:
     assert expected in scenario_error(tmp_path, urdf, crane)
+
+
+def test_an_inertial_outside_a_link_is_not_the_urdfs(tmp_path) -> None:
+    """Extension blocks (<gazebo>, <extension>) may hold an <inertial> of their own, which urdfdom
+    and Pinocchio ignore: only a link's own is checked."""
+    extension = (
+        '<gazebo reference="bridge"><inertial><mass>1.0</mass></inertial></gazebo>\n'
+        "<extension><inertial/></extension>\n</robot>"
+    )
+    path = tmp_path / "crane.urdf"
+    path.write_text(CRANE.replace("</robot>", extension), encoding="utf-8")
+    urdf = read_urdf(path)
+    assert urdf.path == path and "<gazebo" in urdf.xml
 
 
 def test_dev_null_and_a_folder_are_named_for_what_they_are(tmp_path) -> None:

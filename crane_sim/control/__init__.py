@@ -49,4 +49,4 @@ __all__ = [
     "simulate",
     "simulate_reference",
 ]
-__getattr__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -22,6 +22,7 @@ import pickle
 import signal
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -213,13 +214,33 @@ class ForkedWriter:
         return status
 
 
-def as_writer(writers: list[ForkedWriter], k: int) -> Callable[[Any, Path], Callable[[], Any]]:
-    """A ``Results.write`` writer that hands the results to every forked writer (once) and
-    returns what waits for the ``k``-th."""
+@dataclass
+class Sent:
+    """A forked writer that has the results (a ``Results.write`` pending writer): :meth:`wait`
+    for it (then call ``then``, e.g. a progress bar's next stage), or :meth:`cancel` it."""
 
-    def write(results: Any, folder: Path) -> Callable[[], Any]:
+    writer: ForkedWriter
+    then: Callable[[], None] | None = None
+
+    def wait(self) -> Any:
+        value = self.writer.wait()
+        if self.then is not None:
+            self.then()
+        return value
+
+    def cancel(self) -> None:
+        self.writer.cancel()
+
+
+def as_writer(
+    writers: list[ForkedWriter], k: int, then: Callable[[], None] | None = None
+) -> Callable[[Any, Path], Sent]:
+    """A ``Results.write`` writer that hands the results to every forked writer (once) and
+    returns the ``k``-th as :class:`Sent`."""
+
+    def write(results: Any, folder: Path) -> Sent:
         for writer in writers:
             writer.send(results, folder)
-        return writers[k].wait
+        return Sent(writers[k], then)
 
     return write

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -39,10 +39,20 @@ ROTARY_INPUTS = ("M_b", "F", "M_w")
 TRAJECTORY_COLUMNS = trajectory_columns(ROTARY_COORDINATES, ROTARY_INPUTS)
 """The columns of the shipped rotary crane's trajectory.csv (models/crane.urdf)."""
 
+
+@runtime_checkable
+class Pending(Protocol):
+    """What a writer working elsewhere (a forked process) returns: wait for it, or stop it."""
+
+    def wait(self) -> Any: ...
+
+    def cancel(self) -> None: ...
+
+
 Writer = Callable[["Results", Path], Any]
 """Writes into a run's staging folder (e.g. :func:`crane_sim.io.plots.write_figures`); one that
-works elsewhere (a forked process) returns a callable that waits for it to finish, which
-:meth:`Results.write` calls after writing its own files. Other return values are ignored."""
+works elsewhere returns a :class:`Pending`, which :meth:`Results.write` waits for after writing
+its own files and cancels if anything fails. Other return values are ignored."""
 
 
 @dataclass
@@ -71,6 +81,12 @@ class Results:
         lengths = {name: np.shape(col) for name, col in self.columns.items()}
         if len(set(lengths.values())) != 1:
             raise ValueError(f"columns differ in length: {lengths}")
+
+    def arrays_only(self) -> Results:
+        """The same results with only the arrays of ``extra`` (no solver objects): what a writer in
+        another process is sent, so that unpickling them does not import the crane model."""
+        arrays = {k: v for k, v in self.extra.items() if isinstance(v, np.ndarray)}
+        return Results(columns=self.columns, summary=self.summary, extra=arrays)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -111,35 +127,27 @@ class Results:
     def write(self, directory: str | Path, writers: Iterable[Writer] = ()) -> Path:
         """Write trajectory.csv, summary.json and whatever ``writers`` add, all or nothing.
 
-        Each writer is called first; one that returns a wait (a writer in another process, which
-        writes while this one writes the CSV) is waited for at the end, in order.
+        Each writer is called first; one that returns a :class:`Pending` (a writer in another
+        process, which writes while this one writes the CSV) is waited for at the end, in order,
+        and every one still writing is cancelled when anything fails or is interrupted.
 
         An existing ``directory`` is replaced only if it is empty or an earlier run folder holding
         nothing else (:func:`crane_sim.io.folders.staged_folder`); anything else raises
         OutputFolderError and is left untouched.
         """
         with staged_folder(directory, "run") as staging:
-            waits = [writer(self, staging) for writer in writers]  # forked ones draw meanwhile
-            failure = None
+            pending: list[Pending] = []
             try:
+                for writer in writers:
+                    handle = writer(self, staging)
+                    if isinstance(handle, Pending):  # it writes meanwhile, elsewhere
+                        pending.append(handle)
                 self.write_csv(staging / "trajectory.csv")
                 self.write_summary(staging / "summary.json")
-            except BaseException as exc:  # still wait for every writer below
-                failure = exc
-            errors = _wait_all(waits)
-            if failure is not None or errors:
-                raise failure or errors[0]
+                for handle in pending:
+                    handle.wait()
+            except BaseException:  # stopped and reaped: none writes into a removed folder
+                for handle in pending:
+                    handle.cancel()
+                raise
         return Path(directory)
-
-
-def _wait_all(waits: Iterable[Any]) -> list[BaseException]:
-    """Wait for every writer in turn, also after one failed (none may still write into the
-    staging folder when it is removed); their errors in order."""
-    errors = []
-    for wait in waits:
-        try:
-            if callable(wait):  # what other writers return (their paths) is not waited for
-                wait()
-        except BaseException as exc:
-            errors.append(exc)
-    return errors

@@ -68,4 +68,4 @@ __all__ = [
     "mass_matrix",
     "symbolic_dynamics",
 ]
-__getattr__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

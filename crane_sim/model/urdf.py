@@ -149,7 +149,11 @@ def _xml_root(path: Path, key: str) -> tuple[str, etree._Element]:
     return raw.decode("utf-8", errors="replace"), root
 
 
-def _number(element: etree._Element, attribute: str, where: str) -> float | None:
+def _number(
+    element: etree._Element, attribute: str, where: str, finite: bool = True
+) -> float | None:
+    """The attribute's number, None if it is absent; ``finite=False`` leaves NaN and ±inf to a
+    later check that names the range allowed."""
     text = element.get(attribute)
     if text is None:
         return None
@@ -157,7 +161,7 @@ def _number(element: etree._Element, attribute: str, where: str) -> float | None
         value = float(text)
     except ValueError:
         raise ScenarioError(f"{where}: {attribute} = {show(text)} is not a number") from None
-    if not np.isfinite(value):
+    if finite and not np.isfinite(value):
         raise ScenarioError(f"{where}: {attribute} = {show(text)} must be finite")
     return value
 
@@ -317,20 +321,28 @@ INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
 
 def _check_inertial_elements(root: etree._Element, where: str) -> None:
-    """Every ``<inertial>`` has ``<mass value>`` and ``<inertia>`` with its six entries, as the URDF
-    specification asks (yourdfpy reads a missing value as 0 kg, so a link would silently weigh
-    nothing; urdfdom rejects it in its own words)."""
-    for inertial in root.iter("inertial"):
+    """A link's ``<inertial>`` (the first, the one urdfdom reads; those of extension blocks such
+    as ``<gazebo>`` are not the URDF's) has ``<mass value>`` and ``<inertia>`` with its six
+    entries, all numbers, as the specification asks: yourdfpy reads a missing value as 0 kg, so a
+    link would silently weigh nothing."""
+    for link in root.iterfind("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
         here = _element_name(inertial)
         mass = inertial.find("mass")
-        if mass is None or mass.get("value") is None:
+        if mass is None or _number(mass, "value", f"{where}: {here} <mass>", False) is None:
             got = "no <mass>" if mass is None else "<mass> without a value"
             raise ScenarioError(
                 f'{where}: {here} has {got}; write <mass value="..."/> in kg '
                 f"({LINK_MASS.describe()})"
             )
         inertia = inertial.find("inertia")
-        missing = [a for a in INERTIA_ATTRIBUTES if inertia is None or inertia.get(a) is None]
+        where_inertia = f"{where}: {here} <inertia>"
+        missing = [
+            a for a in INERTIA_ATTRIBUTES
+            if inertia is None or _number(inertia, a, where_inertia, False) is None
+        ]  # fmt: skip
         if missing:
             got = "no <inertia>" if inertia is None else f"<inertia> without {', '.join(missing)}"
             raise ScenarioError(
@@ -393,12 +405,12 @@ def _check_inertials(robot, where: str) -> None:
         if inertial is None:
             continue
         here = f"{where}: link {link.name!r}"
-        mass = float(inertial.mass if inertial.mass is not None else 0.0)
+        mass = float(inertial.mass)  # present: _check_inertial_elements
         if not (np.isfinite(mass) and LINK_MASS.allows(mass)):
             raise ScenarioError(
                 f"{here}: <mass value> must be {LINK_MASS.describe()}, got {show(mass)}"
             )
-        tensor = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia)
+        tensor = np.asarray(inertial.inertia)
         entries = dict(zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"),
                            tensor[(0, 1, 2, 0, 0, 1), (0, 1, 2, 1, 2, 2)].tolist(), strict=True))  # fmt: skip
         bad = [f"{k} = {show(v)}" for k, v in entries.items() if not np.isfinite(v)]

@@ -52,4 +52,4 @@ __all__ = [
     "make_path",
     "resolve_limits",
 ]
-__getattr__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

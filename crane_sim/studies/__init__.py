@@ -61,4 +61,4 @@ __all__ = [
     "run_sweep",
     "write_sweep",
 ]
-__getattr__ = lazy_exports(__name__, _EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
