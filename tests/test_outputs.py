@@ -71,9 +71,14 @@ def test_write_png_round_trip(tmp_path: Path) -> None:
         write_png(tmp_path / "c.png", rgba[..., 0])
 
 
-def test_the_csv_is_numpy_savetxt_to_the_byte(results: Results, tmp_path: Path) -> None:
+@pytest.mark.parametrize("block", [4096, 7])
+def test_the_csv_is_numpy_savetxt_to_the_byte(
+    results: Results, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, block: int
+) -> None:
     """trajectory.csv is what np.savetxt(fmt="%.17g") writes, also for the values a stopped run
-    or a wind table leaves (NaN, ±inf, -0, subnormals), and reads back exactly."""
+    or a wind table leaves (NaN, ±inf, -0, subnormals), across its blocks of rows (2001 rows in
+    blocks of 7 leave a short last one), and reads back exactly."""
+    monkeypatch.setattr("crane_sim.io.results.CSV_BLOCK_ROWS", block)
     odd = np.array([np.nan, np.inf, -np.inf, -0.0, 5e-324, 1e308, -1.0 / 3.0])
     columns = {name: values.copy() for name, values in results.columns.items()}
     columns["M_b"][: odd.size] = odd

@@ -40,6 +40,10 @@ TRAJECTORY_COLUMNS = trajectory_columns(ROTARY_COORDINATES, ROTARY_INPUTS)
 """The columns of the shipped rotary crane's trajectory.csv (models/crane.urdf)."""
 
 
+CSV_BLOCK_ROWS = 4096
+"""Rows of trajectory.csv formatted at once (a few MiB of text)."""
+
+
 @runtime_checkable
 class Pending(Protocol):
     """What a writer working elsewhere (a forked process) returns: wait for it, or stop it."""
@@ -113,12 +117,17 @@ class Results:
     def write_csv(self, path: Path) -> None:
         """Write the columns as CSV with a header row (full double precision: ``%.17g``).
 
-        The bytes of ``np.savetxt(fmt="%.17g")``, formatted from Python floats a row at a time
-        (a third faster than savetxt, which formats numpy scalars one by one).
+        The bytes of ``np.savetxt(fmt="%.17g")``, formatted from Python floats a block of
+        :data:`CSV_BLOCK_ROWS` rows at a time (a third faster than savetxt, which formats numpy
+        scalars one by one; the block bounds the memory of the Python floats and text).
         """
-        row = ",".join(["%.17g"] * len(self.columns))
-        lines = [",".join(self.columns), *(row % tuple(r) for r in self.table().tolist())]
-        path.write_text("\n".join(lines) + "\n")
+        row = ",".join(["%.17g"] * len(self.columns)) + "\n"
+        table = self.table()
+        with path.open("w", encoding="utf-8") as out:
+            out.write(",".join(self.columns) + "\n")
+            for start in range(0, table.shape[0], CSV_BLOCK_ROWS):
+                block = table[start : start + CSV_BLOCK_ROWS].tolist()
+                out.write("".join(row % tuple(r) for r in block))
 
     def write_summary(self, path: Path) -> None:
         """Write the summary as indented JSON."""
