@@ -17,7 +17,10 @@ this run (PYTHONPYCACHEPREFIX), as an installed package or a writable checkout h
 PYTHONDONTWRITEBYTECODE is set (compiling crane_sim's modules anew costs every run ~0.15 s of CPU);
 ``--no-bytecode-cache`` measures with the environment as it is.
 
-    python benchmarks/bench_cli.py [--repeats 7] [--no-bytecode-cache]
+    python benchmarks/bench_cli.py [--repeats 7] [--no-bytecode-cache] [--against CHECKOUT]
+
+``--against CHECKOUT`` times the command with all outputs of another checkout (a worktree of an
+older commit) in alternation with this one, and prints the ratio.
 """
 
 from __future__ import annotations
@@ -41,13 +44,14 @@ VARIANTS = {
 }
 
 
-def timed(args: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """(wall, CPU) seconds of one ``crane-sim`` process."""
+def timed(args: list[str], env: dict[str, str], cwd: str | None = None) -> tuple[float, float]:
+    """(wall, CPU) seconds of one ``crane-sim`` process (run in ``cwd``, with ``env``)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-m", "crane_sim", *args], check=True, capture_output=True, env=env
-    )
+        [sys.executable, "-m", "crane_sim", *args],
+        check=True, capture_output=True, env=env, cwd=cwd,
+    )  # fmt: skip
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -77,6 +81,25 @@ def import_cpu(env: dict[str, str], repeats: int) -> dict[str, float]:
     return out
 
 
+def against_samples(
+    checkout: str, env: dict[str, str], tmp: str, repeats: int
+) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """(this checkout's, the other's) timings of the command with all outputs, alternating."""
+    here = str(Path(__file__).resolve().parent.parent)
+    envs = {
+        where: dict(env, PYTHONPATH=where, PYTHONPYCACHEPREFIX=f"{tmp}/pycache{k}")
+        for k, where in enumerate((here, str(Path(checkout).resolve())))
+    }
+    args = ["run", str(SCENARIO), "--out", f"{tmp}/against", "-q"]
+    for where, where_env in envs.items():
+        timed(args, where_env, cwd=where)  # warm
+    samples: list[list[tuple[float, float]]] = [[], []]
+    for _ in range(repeats):
+        for k, (where, where_env) in enumerate(envs.items()):
+            samples[k].append(timed(args, where_env, cwd=where))
+    return samples[0], samples[1]
+
+
 def _load() -> str:
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -86,6 +109,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--no-bytecode-cache", action="store_true",
                         help="run with the environment as it is (PYTHONDONTWRITEBYTECODE kept)")  # fmt: skip
+    parser.add_argument("--against", metavar="CHECKOUT",
+                        help="also time the command with all outputs from another checkout "
+                             "(e.g. git worktree add /tmp/old <commit>), alternating with this one")  # fmt: skip
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ)
@@ -104,6 +130,8 @@ def main() -> None:
             for name, args in runs.items():
                 samples[name].append(timed(args, env))
         imports = import_cpu(env, options.repeats)
+        if options.against:
+            against = against_samples(options.against, env, tmp, options.repeats)
     wall = {name: statistics.median(w for w, _ in s) for name, s in samples.items()}
     cpu = {name: statistics.median(c for _, c in s) for name, s in samples.items()}
     cache = "no bytecode cache" if options.no_bytecode_cache else "bytecode cached"
@@ -114,6 +142,12 @@ def main() -> None:
         ratio = f"   ratio to the floor {wall[name] / wall[floor]:.2f}x" if name != floor else ""
         print(f"  {name:34s} {wall[name]:6.2f} s wall  {cpu[name]:6.2f} s CPU{ratio}")
     print("  target: <= 1.0 s wall with all outputs")
+    if options.against:
+        this, other = (statistics.median(w for w, _ in a) for a in against)
+        this_cpu, other_cpu = (statistics.median(c for _, c in a) for a in against)
+        print(f"  all outputs, alternating with {options.against}: {this:.2f} s wall "
+              f"{this_cpu:.2f} s CPU here, {other:.2f} s wall {other_cpu:.2f} s CPU there   "
+              f"ratio {this / other:.2f}x wall, {this_cpu / other_cpu:.2f}x CPU")  # fmt: skip
     shared, *writers = imports.values()
     own = [total - shared for total in writers]
     for name, mine in zip(list(imports)[1:], own, strict=True):
