@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,17 @@ def test_the_csv_is_numpy_savetxt_to_the_byte(
     assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "numpy.csv").read_bytes()
     back = np.loadtxt(tmp_path / "ours.csv", delimiter=",", skiprows=1)
     assert np.array_equal(back, table.table(), equal_nan=True)
+
+
+def test_fig4_names_the_points_a_path_passes(results: Results) -> None:
+    """Fig. 4 marks a waypoints path's inner waypoints as such, and a table's fitted spline nodes
+    as nodes (they are not points the user gave)."""
+    points = [[5.0, 0.0, -5.0], [1.0, 3.0, -4.0], [0.0, 4.0, -3.0], [-2.0, 2.0, -2.0]]
+    for kind, label in (("waypoints", "waypoints"), ("table", "spline nodes (table fit)")):
+        summary = dict(results.summary, path={"kind": kind, "waypoints": points})
+        marks, name = plots._passed_points(replace(results, summary=summary))
+        assert name == label and marks.tolist() == points[1:-1]
+    assert plots._passed_points(results)[0].shape == (0, 3)  # maneuver 1: only its two ends
 
 
 def test_maneuver1_magnitudes(results: Results) -> None:

@@ -418,6 +418,15 @@ def _slewing_axis(results: Results) -> tuple[str, np.ndarray] | None:
     return name, np.asarray(first["origin"])
 
 
+def _passed_points(results: Results) -> tuple[np.ndarray, str]:
+    """The points the path passes between its ends, (M, 3), and what they are: the waypoints of
+    a waypoints path, or the nodes of the spline fitted to a table (summary.json path.waypoints)."""
+    path = results.summary.get("path") or {}
+    points = np.asarray(path.get("waypoints") or np.zeros((0, 3)), dtype=float)
+    inner = points[1:-1] if points.shape[0] > 2 else np.zeros((0, 3))
+    return inner, "spline nodes (table fit)" if path.get("kind") == "table" else "waypoints"
+
+
 def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_OPTIONS) -> Path:
     """Fig. 4: reference load path, top view (x-y) and 3D view; one legend above both."""
     ref = np.vstack([results["x_ref"], results["y_ref"], results["z_ref"]])
@@ -434,11 +443,10 @@ def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_
     if slewing is not None:
         name, origin = slewing
         top.plot(*origin[:2], "k+", markersize=14, markeredgewidth=2.0, label=f"axis of {name}")
-    waypoints = np.asarray((results.summary.get("path") or {}).get("waypoints") or np.zeros((0, 3)))
-    marks = waypoints[1:-1] if waypoints.shape[0] > 2 else np.zeros((0, 3))
+    marks, marks_label = _passed_points(results)
     waypoint_style = {"color": "tab:purple", "markersize": 6, "linestyle": "none"}
     if marks.size:
-        top.plot(*marks[:, :2].T, "D", label="waypoints", **waypoint_style)
+        top.plot(*marks[:, :2].T, "D", label=marks_label, **waypoint_style)
     _mark_ends(top, ref[:2, 0], ref[:2, -1])
     top.set_aspect("equal", adjustable="datalim")
     style_axes(top, "x [m]", "y [m]", "top view")
@@ -456,7 +464,7 @@ def fig4_paths(results: Results, folder: Path, options: FigureOptions = DEFAULT_
         view.plot([origin[0]] * 2, [origin[1]] * 2, [origin[2], bottom], "k-", linewidth=2.0,
                   label=f"axis of {name}")  # fmt: skip
     if marks.size:
-        view.plot(*marks.T, "D", label="waypoints", **waypoint_style)
+        view.plot(*marks.T, "D", label=marks_label, **waypoint_style)
     _mark_ends(view, ref[:, 0], ref[:, -1])
     finish_paths(fig, top, view, top_in)
     if options.titles:
