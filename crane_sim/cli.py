@@ -635,20 +635,14 @@ def _solve_and_write(
         bar.update()
         forked = [writer for _, writer in writers]
 
-        def advance(k: int) -> Callable[[], None]:
+        def staged(k: int) -> Callable[[Results, Path], Sent]:
             def then() -> None:  # the k-th writer is done: the label says what runs now
                 bar.set_description_str(stages[k + 2], refresh=False)
                 bar.update()
 
-            return then
-
-        def staged(k: int) -> Callable[[Results, Path], Sent]:
-            write = as_writer(forked, k, advance(k))  # hands the results to every writer
-
-            def call(results: Results, staging: Path) -> Sent:
-                return write(results.arrays_only(), staging)  # no solver objects to unpickle
-
-            return call
+            write = as_writer(forked, k, then)  # hands the results to every writer
+            # the results without solver objects: unpickling them would import the crane model
+            return lambda results, staging: write(results.arrays_only(), staging)
 
         start = time.perf_counter()
         results.write(folder, writers=[staged(k) for k in range(len(writers))])

@@ -43,6 +43,7 @@ from matplotlib.mathtext import MathTextParser
 from crane_sim.checks import choice
 from crane_sim.io.batched_ticks import batch_ticks
 from crane_sim.io.forked import ForkedWriter
+from crane_sim.io.panel_axes import PanelAxes
 from crane_sim.io.png import write_png
 from crane_sim.io.results import ERROR_COLUMNS, Results, closed_loop_columns
 from crane_sim.io.wind_series import wind_force
@@ -289,8 +290,6 @@ def time_figure(
             PANEL_SIZE[1] * nrows + 0.3 + TITLE_LINE_IN * (title_lines + legend_rows),
         )
     )
-    from crane_sim.io.panel_axes import PanelAxes
-
     panels_kw = {"axes_class": PanelAxes}  # ticks made only where drawn
     axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False, subplot_kw=panels_kw).ravel())
     _fixed_layout(fig, nrows, ncols, title_lines + legend_rows)
@@ -484,8 +483,6 @@ def paths_axes(titled: bool) -> tuple[Figure, Any, Any, float]:
     title_lines = int(titled)
     margins = {"left": 0.75, "right": 0.8, "bottom": 0.5, "top": 0.3}
     _fixed_layout(fig, 1, 2, title_lines + PATHS_LEGEND_ROWS, margins, {"row": 0.0, "col": 0.9})
-    from crane_sim.io.panel_axes import PanelAxes
-
     top = fig.add_subplot(1, 2, 1, axes_class=PanelAxes)
     view = fig.add_subplot(1, 2, 2, projection="3d")
     return fig, top, view, 0.15 + TITLE_LINE_IN * title_lines
