@@ -972,7 +972,7 @@ def _report(
         if low is not None and high is not None:
             rows.append((f"{name} range", f"{low:.4g} .. {high:.4g} {unit}"))
     tension = summary.get("tension", {})
-    if "min_N" in tension and "max_N" in tension:
+    if tension.get("min_N") is not None and tension.get("max_N") is not None:  # None: no sample
         rows.append(("rope tension", f"{tension['min_N']:.4g} .. {tension['max_N']:.4g} N"))
     violation = summary.get("errors", {}).get("max_constraint_violation_m")
     if violation is not None:

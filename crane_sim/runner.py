@@ -14,8 +14,16 @@ import numpy as np
 
 from crane_sim.checks import show
 from crane_sim.control.compiled_loop import simulate
-from crane_sim.control.hybrid import ClosedLoopError, ClosedLoopResult, Gains, HybridController
+from crane_sim.control.hybrid import (
+    ClosedLoopError,
+    ClosedLoopResult,
+    Gains,
+    HybridController,
+    input_limits,
+    simulate_reference,
+)
 from crane_sim.control.plant import Plant
+from crane_sim.control.start import HORIZONTAL_OFFSET_TOL_M, across_gravity, start_steps
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError, SolverError
 from crane_sim.inverse.feasibility import check_motion, check_tension
 from crane_sim.inverse.flatness import FlatnessSolver, rope_tension
@@ -413,12 +421,96 @@ def make_controller(
     )
 
 
+def check_start_transient(
+    scenario: Scenario,
+    crane: CraneModel,
+    plant: Plant,
+    q0: np.ndarray,
+    sol: InverseSolution,
+    controller: HybridController,
+) -> None:
+    """Raise InfeasibleMotionError if the load's horizontal start offset makes the hybrid loop's
+    first steps (an impulse ∝ β|c_h|/Δt², :mod:`crane_sim.control.start`) exceed a limit of the
+    real crane (inputs, speeds, swing, tension: [limits] or the URDF's), its input guard
+    (:func:`~crane_sim.control.hybrid.input_limits`) or its joint limits.
+
+    Those steps are run up front on a fresh controller: a start the crane cannot answer is not
+    reported as a diverged loop (or as an ordinary limit violation) but as what it is.
+    """
+    load = plant.output(q0, np.zeros_like(q0))[0]
+    size = float(np.linalg.norm(across_gravity(plant, load - sol.reference[0][:, 0])))
+    if size <= HORIZONTAL_OFFSET_TOL_M:
+        return
+    window, stop = _start_window(plant, q0, sol, controller)
+    use, excess = _start_excess(scenario, crane, window, input_limits(sol.u))
+    if stop is None and use <= 1.0:
+        return
+    gains, opts = controller.gains, controller.solver.options
+    demand = gains.beta * size + gains.gamma * size * opts.dt  # |β c + γ ∫c| at t_0, ċ = 0
+    steps = start_steps(opts.order)
+    allowed = (
+        f"a horizontal one below about {size / use * 1e3:.2g} mm"
+        if stop is None
+        else "a smaller horizontal one"
+    )
+    raise InfeasibleMotionError(
+        "the load's horizontal start offset cannot be followed from rest (plant.initial_offset = "
+        f"{list(scenario.plant.initial_offset)}: {size * 1e3:.3g} mm across gravity off the "
+        f"path's start): the hybrid law (5.2) asks the controller's model, at rest with its rope "
+        f"vertical, for a load acceleration of {demand:.3g} m/s² across it at once, which only "
+        f"a jump of the unactuated swing gives, so the inputs of its first {steps} steps (bdf"
+        f"{opts.order}) are an impulse ∝ β|c|/Δt²: {stop or excess}; allowed: a vertical "
+        f"offset (the hoist takes it at once) or {allowed} at β = {gains.beta:g}, "
+        f"Δt = {opts.dt:g} s (the impulse grows with β and as 1/Δt²)",
+        time=0.0,
+    )
+
+
+def _start_window(
+    plant: Plant, q0: np.ndarray, sol: InverseSolution, controller: HybridController
+) -> tuple[ClosedLoopResult, str | None]:
+    """The loop's first :func:`~crane_sim.control.start.start_steps` steps on a fresh copy of
+    ``controller`` (left untouched), the input guard lifted so that the whole impulse shows:
+    the samples and why the loop stopped in them (None if it did not)."""
+    fresh = HybridController(
+        controller.solver, controller.t, controller.reference, controller.gains
+    )
+    samples = start_steps(controller.solver.options.order) + 1
+    unguarded = np.full(sol.u.shape[0], np.inf)
+    try:
+        args = (plant, q0, sol.t, sol.reference, sol.u, fresh, samples, unguarded)
+        return simulate_reference(*args), None
+    except ClosedLoopError as stop:
+        return stop.partial, str(stop)
+
+
+def _start_excess(
+    scenario: Scenario, crane: CraneModel, window: ClosedLoopResult, guard: np.ndarray
+) -> tuple[float, str]:
+    """The largest use of a limit along the loop's first samples, of the real crane's or of the
+    input guard ``guard``, and its words ("inputs.F_y peaks at ... N, 32x its limit ... N")."""
+    wind = (scenario.plant or PlantSpec()).wind_force(window.t)
+    reactions, support = _plant_reactions(crane, window, wind)
+    dq = crane.to_paper(window.v)
+    swing = swing_angle(support.rope)
+    report = limit_report(scenario, crane, window.t, dq, window.u, swing, reactions[2])
+    uses = {key: (c["use"], c["peak"], c["limit"], c["unit"]) for key, c in report.checks.items()}
+    peaks = np.nanmax(np.abs(window.u), axis=1)
+    for name, peak, bound in zip(crane.system.input_names, peaks, guard, strict=True):
+        uses[f"{name} (the input guard)"] = (peak / bound, peak, bound, "")
+    key = max(uses, key=lambda k: uses[k][0])
+    use, peak, bound, unit = uses[key]
+    return use, f"{key} peaks at {peak:.4g} {unit}, {use:.3g}x its limit {bound:.4g} {unit}"
+
+
 def _run_with_plant(scenario: Scenario, start: float) -> Results:
     model = CraneModel.from_parameters(scenario.crane)
     sol = solve_inverse(scenario, model)
     crane, plant = make_plant(scenario)
     q0 = plant_start(scenario, crane, sol.reference)
     controller = make_controller(scenario, model, sol)
+    if controller is not None:
+        check_start_transient(scenario, crane, plant, q0, sol, controller)
     try:
         loop = simulate(plant, q0, sol.t, sol.reference, sol.u, controller)
     except ClosedLoopError as exc:

@@ -135,7 +135,7 @@ def test_shipped_sweeps() -> None:
     offsets = np.array([c.values["plant.initial_offset"] for c in cases])
     assert damping.min() >= 0.0 and damping.max() < 150.0 and damping.std() > 30  # uniform 0-150
     assert offsets.mean(axis=0) == pytest.approx([0, 0, 0.5], abs=0.02)
-    assert offsets.std(axis=0) == pytest.approx([0.005, 0.005, 0.1], rel=0.2)
+    assert offsets.std(axis=0) == pytest.approx([0.001, 0.001, 0.1], rel=0.2)
     assert case_scenario(mc, cases[17]).plant.initial_offset == tuple(offsets[17])
     gantry = load_sweep(SWEEPS / "montecarlo_gantry_load.toml")  # the real load: 200 kg +-20 %
     assert gantry.base.name == "gantry_wind" and len(gantry) == 100

@@ -36,6 +36,7 @@ from crane_sim.control.hybrid import (
     stopped_at,
 )
 from crane_sim.control.plant import Plant
+from crane_sim.control.start import start_offset
 from crane_sim.errors import InfeasibleMotionError, SolverError
 from crane_sim.inverse.codegen import CSRC, load_library
 from crane_sim.inverse.kernels import model_kernels
@@ -233,7 +234,9 @@ def _stop_reason(
             plant, t, result.q[:, i], result.error[:, i], controller is not None
         )
     elif code == _BAD_INPUT:
-        reason = input_stop_reason(plant, t, status["u_stop"], limits)
+        order = None if controller is None else controller.solver.options.order
+        offset = start_offset(plant, order, result.error[:, 0], i)
+        reason = input_stop_reason(plant, t, status["u_stop"], limits, offset)
     else:
         outcome = StepOutcome(0, int(status["status"][0]), status["iterations"], status["residual"])
         try:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crane_sim.control.plant import Plant
+from crane_sim.control.start import start_offset
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, SolverError
 from crane_sim.inverse.servo import BDF_COEFFICIENTS, ServoSolver
 from crane_sim.inverse.stepper import PreparedStep, StepOutcome
@@ -190,19 +191,33 @@ def input_limits(feedforward: np.ndarray) -> np.ndarray:
     return CONTROL_DIVERGENCE_FACTOR * np.maximum(peaks, 0.01 * peaks.max())
 
 
-def input_stop_reason(plant: Plant, t: float, u: np.ndarray, limits: np.ndarray) -> str | None:
-    """Why the input ``u`` must not be applied at time ``t`` (non-finite, diverged), or None."""
+def input_stop_reason(
+    plant: Plant, t: float, u: np.ndarray, limits: np.ndarray, offset: float = 0.0
+) -> str | None:
+    """Why the input ``u`` must not be applied at time ``t`` (non-finite, diverged), or None.
+
+    ``offset``: |c_h| [m] when ``t`` is within the start impulse of a load that started off its
+    path across gravity (:func:`crane_sim.control.start.start_offset`): an input beyond the
+    guard there is that impulse, not a divergence, and is named so.
+    """
     names = plant.system.input_names
     if not np.all(np.isfinite(u)):
         bad = [name for name, value in zip(names, u, strict=True) if not np.isfinite(value)]
         return f"non-finite control at t = {t:.4g} s: {', '.join(bad)}"
     if np.any(np.abs(u) > limits):
         k = int(np.argmax(np.abs(u) / limits))
-        return (
-            f"control diverged at t = {t:.4g} s: {names[k]} = {u[k]:.4g} exceeds "
+        head = "start impulse too large" if offset else "control diverged"
+        reason = (
+            f"{head} at t = {t:.4g} s: {names[k]} = {u[k]:.4g} exceeds "
             f"{CONTROL_DIVERGENCE_FACTOR:g}x the feedforward's peak "
             f"({limits[k] / CONTROL_DIVERGENCE_FACTOR:.4g})"
         )
+        if offset:
+            reason += (
+                f": the load started {offset * 1e3:.3g} mm off its path across gravity, at rest, "
+                "which (5.2) answers with an impulse ∝ β|c|/Δt² (crane_sim.control.start)"
+            )
+        return reason
     return None
 
 
@@ -224,6 +239,8 @@ def simulate_reference(
     reference: np.ndarray,
     feedforward: np.ndarray,
     controller: HybridController | None,
+    samples: int | None = None,
+    limits: np.ndarray | None = None,
 ) -> ClosedLoopResult:
     """Run the plant from rest at q0 over the grid ``t`` under ZOH control, in Python.
 
@@ -231,13 +248,16 @@ def simulate_reference(
     :func:`crane_sim.control.compiled_loop.simulate`, which runs the same loop compiled.
     ``feedforward`` is the inverse-dynamics u on the grid (n_u, N); u[:, i+1] is held on
     [t_i, t_{i+1}]. With a controller, its u (feedforward + feedback, 5.2) is applied instead.
-    Raises ClosedLoopError with the partial result when the loop cannot go on.
+    ``samples``: only the first ones of ``t`` (the start of the loop); ``limits``: the input
+    guard's bounds (default :func:`input_limits` of ``feedforward``; inf lifts it). Raises
+    ClosedLoopError with the partial result when the loop cannot go on.
     """
-    count, n = t.size, q0.size
+    count, n = t.size if samples is None else min(samples, t.size), q0.size
     dt = t[1] - t[0]
-    result = empty_result(t, n, feedforward.shape[0], controller is not None)
+    result = empty_result(t[:count], n, feedforward.shape[0], controller is not None)
     q, v = q0.copy(), np.zeros(n)
-    limits = input_limits(feedforward)
+    limits = input_limits(feedforward) if limits is None else limits
+    order = None if controller is None else controller.solver.options.order
     start = time.perf_counter()
     for i in range(count):
         load, load_velocity = plant.output(q, v)
@@ -262,7 +282,8 @@ def simulate_reference(
         elif reason is None and controller is not None:
             u = result.u[:, i - 1]
         if reason is None:
-            reason = input_stop_reason(plant, float(t[i]), u, limits)
+            offset = start_offset(plant, order, result.error[:, 0], i)
+            reason = input_stop_reason(plant, float(t[i]), u, limits, offset)
         if reason is not None:
             result.wall_time = time.perf_counter() - start
             raise stopped_at(result, i, u_ff, reason)

@@ -304,7 +304,9 @@ def time_figure(
         ]
         for k, level in enumerate(panel.levels):
             ax.axhline(level, label="limit" if k == 0 else None, **_LIMIT_STYLE)
-        ax.set_xlim(min(ct[0] for ct in times), max(ct[-1] for ct in times))
+        start, end = min(ct[0] for ct in times), max(ct[-1] for ct in times)
+        if end > start:  # one sample (a loop stopped at t_0): matplotlib's own margins
+            ax.set_xlim(start, end)
         _fit_to_running(ax, panel, times)
         for curve, ct, line in zip(panel.curves, times, lines, strict=True):
             if curve.stops:
