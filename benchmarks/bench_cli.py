@@ -61,7 +61,7 @@ def timed(args: list[str], env: dict[str, str], cwd: str | None = None) -> tuple
 IMPORTS = {
     "python + numpy + what the writers share (forked from)": "import crane_sim.cli, "
     "crane_sim.io.wind_series, crane_sim.model.urdf, crane_sim.plan.paths",
-    "the figure writer (matplotlib)": "import crane_sim.io.plots",
+    "the figure writer (matplotlib)": "import crane_sim.io.figure_writer",
     "the recording writer (rerun)": "import crane_sim.io.rerun_log",
 }
 """What each process of the command imports; the writers' own part is theirs minus the first."""

@@ -307,7 +307,8 @@ def test_a_bug_keeps_its_traceback(tmp_path: Path, monkeypatch) -> None:
 def test_a_missing_writer_fails_before_anything_is_written(
     tmp_path: Path, monkeypatch, capsys
 ) -> None:
-    monkeypatch.setitem(sys.modules, "crane_sim.io.plots", None)  # import crane_sim.io.plots fails
+    for module in ("crane_sim.io.figure_writer", "crane_sim.io.plots"):  # their import fails
+        monkeypatch.setitem(sys.modules, module, None)
     out = tmp_path / "out"
     assert main(["run", str(MANEUVER1), "--method", "flat", "--no-rerun", "--out", str(out)]) == 1
     assert "--no-figures" in one_error_line(capsys.readouterr().err)
@@ -317,17 +318,17 @@ def test_a_missing_writer_fails_before_anything_is_written(
 def test_a_writer_that_fails_in_its_process_is_one_error_line(
     tmp_path: Path, monkeypatch, capsys
 ) -> None:
-    import crane_sim.io.plots
+    import crane_sim.io.figure_writer
 
     def broken(results, folder, **kwargs):
         raise ValueError("the PNG encoder is out of memory")
 
-    monkeypatch.setattr(crane_sim.io.plots, "write_figures", broken)  # the forked child's too
+    monkeypatch.setattr(crane_sim.io.figure_writer, "write_figures", broken)  # the child's too
     out = tmp_path / "out"
     assert main(["run", str(MANEUVER1), "--method", "flat", "--no-rerun", "--out", str(out)]) == 1
     line = one_error_line(capsys.readouterr().err)
     assert line == (
-        "error: the writer crane_sim.io.plots.write_figures failed: "
+        "error: the writer crane_sim.io.figure_writer.write_figures failed: "
         "ValueError: the PNG encoder is out of memory"
     )
     assert not out.exists()

@@ -128,7 +128,7 @@ def test_the_check_catches_an_import_against_the_order(tmp_path, wing, source, e
 @pytest.mark.parametrize(
     ("module", "needs"),
     [
-        ("crane_sim.io.plots", "matplotlib"),
+        ("crane_sim.io.figure_writer", "matplotlib"),
         ("crane_sim.io.rerun_log", "rerun"),
         ("crane_sim.io.wind_series", "numpy"),
         ("crane_sim.plan.paths", "numpy"),
@@ -156,7 +156,7 @@ def test_a_writer_unpickles_closed_loop_results_without_the_crane_model(tmp_path
     assert "feedforward" in results.extra  # what would pull the crane model in
     (tmp_path / "results.pickle").write_bytes(pickle.dumps(results.arrays_only()))
     probe = (
-        "import pickle, sys; import crane_sim.io.plots, crane_sim.io.rerun_log; "
+        "import pickle, sys; import crane_sim.io.figure_writer, crane_sim.io.rerun_log; "
         f"r = pickle.loads(open({str(tmp_path / 'results.pickle')!r}, 'rb').read()); "
         "print(sorted(r.extra), 'pinocchio' in sys.modules, 'crane_sim.model.crane' in sys.modules)"
     )

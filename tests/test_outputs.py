@@ -127,6 +127,52 @@ def test_figures_closed_loop(closed_loop: Results, tmp_path: Path) -> None:
         check_png(path)
 
 
+LEAN_WRITER_PROBE = """
+import inspect, pickle, sys
+from pathlib import Path
+import crane_sim.io.figure_writer as writer
+from matplotlib.artist import Artist, kwdoc
+from matplotlib.lines import Line2D
+
+results = pickle.loads(Path(sys.argv[1]).read_bytes())
+writer.write_figures(results, Path(sys.argv[2]), processes=2)
+line = Line2D([0, 1], [0, 1])
+line.set(lw=3.5, color="red")  # set still takes properties and their aliases
+
+
+class Later(Artist):  # an artist made after the import gets its generated help again
+    def set_tilt(self, tilt):
+        pass
+
+
+print(line.get_linewidth(), "linewidth" in inspect.signature(Line2D.set).parameters,
+      "tilt" in inspect.signature(Later.set).parameters, "linewidth" in kwdoc(Line2D))
+"""
+
+
+def test_the_command_lines_lean_figure_writer_draws_the_same_bytes(
+    closed_loop: Results, tmp_path: Path
+) -> None:
+    """crane_sim.io.figure_writer, imported fresh (as the command line's forked writer imports it),
+    skips the generated help of matplotlib's Artist.set and draws every figure to the byte as
+    crane_sim.io.plots does in a process whose matplotlib was imported as it is."""
+    import pickle
+    import subprocess
+    import sys
+
+    sent = closed_loop.arrays_only()  # what the command line sends its writers
+    (tmp_path / "results.pickle").write_bytes(pickle.dumps(sent))
+    probe = [sys.executable, "-c", LEAN_WRITER_PROBE, str(tmp_path / "results.pickle")]
+    found = subprocess.run(
+        [*probe, str(tmp_path / "lean")], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert found == ["3.5", "False", "True", "True"]  # skipped while importing, restored after
+    paths = plots.write_figures(pickle.loads(pickle.dumps(sent)), tmp_path / "full")
+    assert len(paths) == len(OPEN_LOOP_FIGURES + CLOSED_LOOP_FIGURES)
+    for path in paths:
+        assert (tmp_path / "lean" / "figures" / path.name).read_bytes() == path.read_bytes(), path
+
+
 def test_figure_shares_split_the_figures_between_processes() -> None:
     """write_figures(share=(k, n)): n processes draw disjoint parts of a run's figures, in order."""
     figures = [plots.fig3_profile, plots.fig4_paths, plots.fig5_motion, plots.fig_limits,
