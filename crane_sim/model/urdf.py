@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import logging
 import os
 import pickle
 import re
@@ -22,7 +21,6 @@ import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -244,6 +242,8 @@ def _transmissions(root: etree._Element, where: str) -> tuple[UrdfTransmission, 
 @contextlib.contextmanager
 def _quiet_yourdfpy() -> Iterator[None]:
     """yourdfpy logs what it finds odd; the checks here report it as one error line instead."""
+    import logging  # here: a command line imports this module before it forks its writers
+
     logger = logging.getLogger("yourdfpy")
     before = logger.disabled
     logger.disabled = True
@@ -469,6 +469,8 @@ def _visual_bounds(robot, joints: dict, parent_joint: dict[str, str]):
 def _cache_entry(xml: str) -> Path:
     """Where the check of ``xml`` is kept: keyed by the text, this module and the value checks,
     and yourdfpy's version (what the check depends on)."""
+    from importlib import metadata  # here: ~20 ms, which a command line spends before it forks
+
     digest = hashlib.sha256(xml.encode("utf-8"))
     for module in (__file__, checks.__file__):
         digest.update(Path(module).read_bytes())
