@@ -116,3 +116,22 @@ def test_an_import_that_fails_otherwise_is_an_import_error(tmp_path: Path, monke
     with pytest.raises(ImportError, match=r"^RuntimeError: no display$"):
         writer.check_import()
     writer.cancel()
+
+
+def test_a_writer_imports_its_module_with_the_collector_paused(tmp_path: Path, monkeypatch) -> None:
+    """The child imports the writer's module with the cyclic garbage collector off (its passes over
+    matplotlib's or rerun's new objects cost ~30 % of the import), then freezes what the import
+    made and collects again while it writes."""
+    (tmp_path / "collector_probe.py").write_text(
+        "import gc\n"
+        "COLLECTING_WHILE_IMPORTED = gc.isenabled()\n"
+        "MADE = [[] for _ in range(1000)]\n"
+        "def write(results, folder):\n"
+        "    return COLLECTING_WHILE_IMPORTED, gc.isenabled(), gc.get_freeze_count()\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    writer = ForkedWriter("collector_probe", "write")
+    writer.send({}, tmp_path)
+    while_imported, while_writing, frozen = writer.wait()
+    assert (while_imported, while_writing) == (False, True)
+    assert frozen >= 1000  # the module's lists among them

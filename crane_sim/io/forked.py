@@ -16,12 +16,13 @@ with ``os._exit``: they never run this process's exit handlers or flush its buff
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import os
 import pickle
 import signal
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,23 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the block (a writer importing its library), and
+    what the block made then frozen out of later collections: importing matplotlib or rerun makes
+    ~6e4 objects, and the collector's passes over them (and over numpy's) took ~30 % of either
+    import's CPU time. The few thousand objects the import leaves unreachable are not collected:
+    a writer process lives for one run's outputs."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
+
+
 def _child(
     module: str, function: str, kwargs: dict[str, Any], inbox: int, outbox: int, mask: set
 ) -> None:
@@ -65,7 +83,8 @@ def _child(
         with contextlib.suppress(ValueError):  # not the main thread: SIGTERM just ends it
             signal.signal(signal.SIGTERM, _interrupt)  # cancelled: unwind, cancelling its helpers
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a held interrupt arrives here
-        writer = getattr(importlib.import_module(module), function)
+        with _collector_paused():
+            writer = getattr(importlib.import_module(module), function)
         _write_all(outbox, _READY)
         data = _read_all(inbox)
         if not data:  # the parent gave up (bad input, failed solve, Ctrl-C): nothing to write
