@@ -58,13 +58,18 @@ def timed(args: list[str], env: dict[str, str], cwd: str | None = None) -> tuple
     return wall, cpu
 
 
+SHARED = (
+    "import crane_sim.cli, crane_sim.io.wind_series, crane_sim.model.urdf, crane_sim.plan.paths"
+)
 IMPORTS = {
-    "python + numpy + what the writers share (forked from)": "import crane_sim.cli, "
-    "crane_sim.io.wind_series, crane_sim.model.urdf, crane_sim.plan.paths",
-    "the figure writer (matplotlib)": "import crane_sim.io.figure_writer",
-    "the recording writer (rerun)": "import crane_sim.io.rerun_log",
+    "python + numpy + what the writers share (forked from)": SHARED,
+    "the figure writer (matplotlib)": f"{SHARED}; import gc; gc.disable(); "
+    "import crane_sim.io.figure_writer",
+    "the recording writer (rerun)": f"{SHARED}; import gc; gc.disable(); "
+    "import crane_sim.io.rerun_log",
 }
-"""What each process of the command imports; the writers' own part is theirs minus the first."""
+"""What each process of the command imports (a forked writer its module with the garbage collector
+paused, as crane_sim.io.forked does); the writers' own part is theirs minus the first."""
 
 
 def import_cpu(env: dict[str, str], repeats: int) -> dict[str, float]:
