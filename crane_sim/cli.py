@@ -178,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=PROG, description=DESCRIPTION, epilog=EPILOG, formatter_class=formatter
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     scenario_help = "scenario: a .toml file, or the name of a shipped one (see 'crane-sim list')"
@@ -440,6 +440,21 @@ def _figure_options(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="give each figure a title saying what it shows (default: none, as in a paper)",
     )
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: print the installed distribution's version and exit, looked up only when
+    asked (importlib.metadata's lookup is ~20 ms of every command otherwise)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS) -> None:
+        super().__init__(
+            option_strings, dest=dest, default=argparse.SUPPRESS, nargs=0,
+            help="show the program's version number and exit",
+        )  # fmt: skip
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: Any) -> None:
+        print(f"{parser.prog} {_version()}")
+        parser.exit()
 
 
 def _version() -> str:

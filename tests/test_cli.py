@@ -161,6 +161,13 @@ def test_help_in_process(capsys) -> None:
     assert "seconds" in text
 
 
+def test_version_is_the_installed_distributions(capsys) -> None:
+    from importlib.metadata import version
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"crane-sim {version('crane_sim')}\n"
+
+
 def test_python_dash_m(monkeypatch, capsys) -> None:
     monkeypatch.setattr(sys, "argv", ["crane_sim", "list"])
     with pytest.raises(SystemExit) as info:
