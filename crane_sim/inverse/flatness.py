@@ -92,7 +92,7 @@ def _signed_tension(
 
 
 @per_system
-def _input_map(system: ServoSystem) -> np.ndarray:
+def input_map(system: ServoSystem) -> np.ndarray:
     """(Bᵀ)⁺, the least-squares map from generalized forces to the inputs (read-only)."""
     inverse = np.linalg.pinv(system.actuation.T)
     inverse.flags.writeable = False
@@ -168,6 +168,6 @@ class FlatnessSolver:
         τ − Bᵀu that no input drives, which vanish for an exact motion (2, N)."""
         crane = self.crane
         actuation = crane.system.actuation
-        u = _input_map(crane.system) @ tau  # least squares: the swing rows are the residual
+        u = input_map(crane.system) @ tau  # least squares: the swing rows are the residual
         swings = [crane.coordinate_names.index(s) for s in crane.roles.swings]
         return u, crane.to_paper(tau - actuation.T @ u)[swings]

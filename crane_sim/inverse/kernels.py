@@ -316,6 +316,8 @@ class ModelKernels:
             "forward_dynamics": [(n, 1)],
             "output_motion": [(3, 1), (3, 1), (3, 1)],
             "rope_support": [(3, 1), (3, 1), (3, 1), (3, 1)],
+            "flat_pose": [(6, 1), (6, n)],
+            "flat_bias": [(6, 1)],
         }[name]
 
     def evaluate(self, name: str, inputs: Sequence[np.ndarray]) -> list[np.ndarray]:

@@ -218,6 +218,17 @@ class ServoEquations:
         rows = self.kernels.evaluate("rope_support", [q.T, v.T, a.T, self.parameters])
         return RopeSupport(*(x[:, :, 0].T for x in rows))
 
+    def rope_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """K(q) = [Φ(q); e(q)] (6, N) and J = ∂K/∂q (N, 6, n) at the poses q (n, N), compiled:
+        the output and the rope direction e = ∂Φ/∂q_hoist (:class:`RopeKinematics`' map)."""
+        pose, jac = self.kernels.evaluate("flat_pose", [q.T, self.parameters])
+        return pose[:, :, 0].T, jac
+
+    def rope_bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """J̇(q, v) v (6, N): K̈ at zero q̈, at the states q, v (n, N), compiled."""
+        (bias,) = self.kernels.evaluate("flat_bias", [q.T, v.T, self.parameters])
+        return bias[:, :, 0].T
+
     def flat_solve(
         self, target: np.ndarray, guess: np.ndarray, max_iter: int
     ) -> tuple[np.ndarray, np.ndarray] | None:

@@ -10,8 +10,14 @@ equations, written with the twin's forward kinematics only:
 (e is the hoist's unit axis, i.e. the rope direction, for a prismatic hoist carrying the load).
 Differentiating in time, Ġ = G_q q̇ + G_γ γ̇ + G_γ̈ γ⃛ = 0 and G̈ = G_q q̈ + … + G_γ̈ γ⁗ = 0 are
 linear in q̇ and q̈; then Bᵀu = M(q) q̈ + h(q, q̇) + d ⊙ q̇ (2.8), whose unactuated rows vanish.
-The same casadi Functions serve the numeric evaluation (:meth:`FlatMap.solve`, vectorised Newton)
-and the optimal planner (q, q̇, q̈ at the samples as decision variables tied by G, Ġ, G̈).
+With K(q) = [Φ(q); e(q)] and J = ∂K/∂q, the first five rows of J are ∂G/∂q, and
+
+    J₅ q̇ = [γ̇; ė_xy],     J₅ q̈ = [γ̈; ë_xy] − (J̇ q̇)₅,      e_xy = −a_xy/‖a‖ and its rates,
+
+so :meth:`FlatMap.solve` (vectorised Newton, then q̇ and q̈) evaluates K, J, J̇q̇ and the inverse
+dynamics with the crane structure's compiled kernels (:mod:`crane_sim.inverse.kernels`), and the
+optimal planner uses the casadi Functions of G, Ġ, G̈ and u (q, q̇, q̈ at the samples as decision
+variables tied by G, Ġ, G̈).
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import casadi as ca
 import numpy as np
 
 from crane_sim.errors import CraneSimError, InfeasibleMotionError
+from crane_sim.inverse.flatness import input_map, rope_from_load
+from crane_sim.inverse.servo import ServoEquations
 from crane_sim.model.structure import joint_kind_and_axis
 from crane_sim.model.symbolic import symbolic_dynamics
 from crane_sim.model.system import ServoSystem
@@ -97,9 +105,8 @@ class FlatMap:
 
     @cached_property
     def functions(self) -> dict[str, ca.Function]:
-        """casadi Functions: ``kinematics`` (q, v, a, γ..γ⁗) -> (G, Ġ, G̈), ``pose`` (q, γ, γ̈) ->
-        (G, ∂G/∂q), ``inputs`` (q, v, a) -> (u, unactuated residual), ``load`` (γ̈) -> (signed
-        tension, swing)."""
+        """casadi Functions of the optimal planner: ``kinematics`` (q, v, a, γ..γ⁗) -> (G, Ġ,
+        G̈) and ``inputs`` (q, v, a) -> (u, unactuated residual)."""
         system = self.system
         twin = symbolic_dynamics(system)
         q, v = twin.q, twin.v
@@ -118,40 +125,27 @@ class FlatMap:
             ca.vertcat(v, a, g[1], g[2], g[3], g[4]),
         )
         kinematics = ca.Function("flat_kinematics", [q, v, a, *g], [residual, first, second])
-        pose = ca.Function("flat_pose", [q, g[0], g[2]], [residual, ca.jacobian(residual, q)])
         tau = twin.mass_matrix @ a + twin.bias_forces + ca.DM(system.damping) * v
         actuation_t = np.asarray(system.actuation, dtype=float).T  # (nv, n_u)
-        pinv = np.linalg.pinv(actuation_t)
-        u = ca.DM(pinv) @ tau
+        u = ca.DM(input_map(system)) @ tau
         inputs = ca.Function("flat_inputs", [q, v, a], [u, tau - ca.DM(actuation_t) @ u])
-        tension = self.load_mass * norm * ca.sign(acc[2])
-        swing = ca.atan2(ca.norm_2(acc[:2]), acc[2])
-        load = ca.Function("flat_load", [g[2]], [tension, swing])
-        return {"kinematics": kinematics, "pose": pose, "inputs": inputs, "load": load}
-
-    def _mapped(self, name: str, count: int) -> ca.Function:
-        """``functions[name]`` mapped over ``count`` samples (kept: building a map costs ms)."""
-        key = (name, count)
-        if key not in self._maps:
-            if len(self._maps) > 64:
-                self._maps.clear()
-            self._maps[key] = self.functions[name].map(count)
-        return self._maps[key]
+        return {"kinematics": kinematics, "inputs": inputs}
 
     @cached_property
-    def _maps(self) -> dict[tuple[str, int], ca.Function]:
-        return {}
+    def _equations(self) -> ServoEquations:
+        """The compiled kernels of the system's structure with its π: K, J, J̇q̇, RNEA."""
+        return ServoEquations(self.system)
 
     def _newton(
-        self, reference: np.ndarray, q: np.ndarray
+        self, target: np.ndarray, q: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Newton on G(q) = 0 from ``q``: the poses, ∂G/∂q (N, nv, nv) and max |G| per sample."""
-        n, nv = reference.shape[-1], self.system.nv
-        pose = self._mapped("pose", n)
+        """Newton on G(q) = K₅(q) − ``target`` (5, N) = 0 from ``q``: the poses, J₅ = ∂G/∂q
+        (N, 5, nv) and max |G| per sample."""
+        equations = self._equations
         for _ in range(NEWTON_MAX_ITER):
-            g_val, jac = (np.array(x) for x in pose(q, reference[0], reference[2]))
+            pose, jac = equations.rope_pose(q)
+            g_val, jac = pose[:5] - target, jac[:, :5]
             worst = np.abs(g_val).max(axis=0)
-            jac = jac.reshape(nv, n, nv).transpose(1, 0, 2)
             if worst.max() < NEWTON_TOL:
                 break
             step = np.linalg.solve(jac, g_val.T[:, :, None])[:, :, 0].T
@@ -177,14 +171,15 @@ class FlatMap:
         n = reference.shape[-1]
         system = self.system
         nv = system.nv
-        kinematics = self._mapped("kinematics", n)
-        gammas = [reference[k] for k in range(5)]
+        gravity = np.array([0.0, 0.0, -self.gravity])
+        rope, rope_rate, rope_acc, tension = rope_from_load(gravity, self.load_mass, reference)
+        target = np.vstack([reference[0], rope[:2]])  # G = K₅(q) − target
         worst = np.full(n, np.inf)
         if guess is not None and guess.shape == (nv, n):
-            q, jac, worst = self._newton(reference, guess)
+            q, jac, worst = self._newton(target, guess)
         if not worst.max() < NEWTON_TOL:
-            rest = system.rest_guess(reference[0])
-            q, jac, worst = self._newton(reference, rest)
+            rest = system.rest_guess(reference[0], self._equations.flat_solve)
+            q, jac, worst = self._newton(target, rest)
         if not worst.max() < NEWTON_TOL:
             bad = np.flatnonzero(~(worst < NEWTON_TOL))
             j = int(bad[0]) if bad.size else 0
@@ -198,13 +193,16 @@ class FlatMap:
             if joint_kind_and_axis(system.model.joints[i])[0] == "revolute":
                 idx = system.model.joints[i].idx_v
                 q[idx] = np.unwrap(q[idx])
-        zeros = np.zeros((nv, n))
-        _, rate, _ = (np.array(x) for x in kinematics(q, zeros, zeros, *gammas))
-        dq = -np.linalg.solve(jac, rate.T[:, :, None])[:, :, 0].T
-        _, _, accel = (np.array(x) for x in kinematics(q, dq, zeros, *gammas))
-        ddq = -np.linalg.solve(jac, accel.T[:, :, None])[:, :, 0].T
-        u, unactuated = (np.array(x) for x in self._mapped("inputs", n)(q, dq, ddq))
-        tension, swing = (np.array(x).ravel() for x in self._mapped("load", n)(reference[2]))
+        rates = np.vstack([reference[1], rope_rate[:2]])
+        dq = np.linalg.solve(jac, rates.T[:, :, None])[:, :, 0].T
+        accelerations = np.vstack([reference[2], rope_acc[:2]])
+        bias = self._equations.rope_bias(q, dq)[:5]
+        ddq = np.linalg.solve(jac, (accelerations - bias).T[:, :, None])[:, :, 0].T
+        tau = self._equations.inverse_dynamics(q, dq, ddq)
+        u = input_map(system) @ tau
+        acc = reference[2] - gravity[:, None]
+        swing = np.arctan2(np.sqrt(acc[0] ** 2 + acc[1] ** 2), acc[2])
         return FlatMotion(
-            q=q, dq=dq, ddq=ddq, u=u, tension=tension, swing=swing, unactuated_residual=unactuated
-        )
+            q=q, dq=dq, ddq=ddq, u=u, tension=tension, swing=swing,
+            unactuated_residual=tau - system.actuation.T @ u,
+        )  # fmt: skip
