@@ -49,33 +49,62 @@ class Plant:
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray
     ) -> np.ndarray:
         """Bᵀu − d ⊙ v + Jᵀ F_ext(t): every force on the system except inertia, Coriolis, gravity."""
+        force = self._force_at(np.array([t]))
+        return self._generalized_force(q, v, u, None if force is None else force[:, 0])
+
+    def _force_at(self, times: np.ndarray) -> np.ndarray | None:
+        """F_ext at each of ``times`` (3, N), or None without an external force."""
+        return None if self.output_force is None else self.output_force(times)
+
+    def _generalized_force(
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, force: np.ndarray | None
+    ) -> np.ndarray:
+        """:meth:`generalized_force` with F_ext (3,) given (None: none)."""
         tau = self._actuation_t @ u - self.system.damping * v
-        if self.output_force is not None:
+        if force is not None:
             jac = pin.computeFrameJacobian(
                 self._model, self._data, q, self._frame, pin.LOCAL_WORLD_ALIGNED
             )
-            tau += jac[:3].T @ self.output_force(t)[:, 0]
+            tau += jac[:3].T @ force
         return tau
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
         """v̇ of (2.8) at (t, q, v) under the input u (Pinocchio ABA)."""
         return pin.aba(self._model, self._data, q, v, self.generalized_force(t, q, v, u)).copy()
 
+    def _aba(
+        self, q: np.ndarray, v: np.ndarray, u: np.ndarray, force: np.ndarray | None
+    ) -> np.ndarray:
+        """:meth:`acceleration` with the external force F_ext (3,) given (None: none)."""
+        tau = self._generalized_force(q, v, u, force)
+        return pin.aba(self._model, self._data, q, v, tau).copy()
+
     def step(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """State at t + dt with u held constant (zero-order hold), by RK4 sub-steps."""
-        h = dt / self.options.substeps
-        accel = self.acceleration
-        for k in range(self.options.substeps):
-            s = t + k * h
-            a1 = accel(s, q, v, u)
+        """State at t + dt with u held constant (zero-order hold), by RK4 sub-steps.
+
+        The external force is evaluated once per step at every stage time (the sub-steps' starts
+        s, midpoints s + h/2 and ends s + h), in one vectorised call.
+        """
+        substeps = self.options.substeps
+        h = dt / substeps
+        starts = t + np.arange(substeps) * h
+        forces = self._force_at(np.concatenate([starts, starts + 0.5 * h, starts + h]))
+        accel = self._aba
+        for k in range(substeps):
+            begin, middle, end = (
+                (None, None, None)
+                if forces is None
+                else (forces[:, k], forces[:, substeps + k], forces[:, 2 * substeps + k])
+            )
+            a1 = accel(q, v, u, begin)
             q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = accel(s + 0.5 * h, q2, v2, u)
+            a2 = accel(q2, v2, u, middle)
             q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = accel(s + 0.5 * h, q3, v3, u)
+            a3 = accel(q3, v3, u, middle)
             q4, v4 = q + h * v3, v + h * a3
-            a4 = accel(s + h, q4, v4, u)
+            a4 = accel(q4, v4, u, end)
             q = q + h / 6 * (v + 2 * v2 + 2 * v3 + v4)
             v = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
         return q, v
