@@ -442,7 +442,7 @@ def check_start_transient(
     if size <= HORIZONTAL_OFFSET_TOL_M:
         return
     window, stop = _start_window(plant, q0, sol, controller)
-    use, excess = _start_excess(scenario, crane, window, input_limits(sol.u))
+    use, excess = _start_excess(scenario, crane, window, sol)
     if stop is None and use <= 1.0:
         return
     gains, opts = controller.gains, controller.solver.options
@@ -450,7 +450,7 @@ def check_start_transient(
     steps = start_steps(opts.order)
     allowed = (
         f"a horizontal one below about {size / use * 1e3:.2g} mm"
-        if stop is None
+        if stop is None and np.isfinite(use)
         else "a smaller horizontal one"
     )
     raise InfeasibleMotionError(
@@ -485,22 +485,47 @@ def _start_window(
 
 
 def _start_excess(
-    scenario: Scenario, crane: CraneModel, window: ClosedLoopResult, guard: np.ndarray
+    scenario: Scenario, crane: CraneModel, window: ClosedLoopResult, sol: InverseSolution
 ) -> tuple[float, str]:
     """The largest use of a limit along the loop's first samples, of the real crane's or of the
-    input guard ``guard``, and its words ("inputs.F_y peaks at ... N, 32x its limit ... N")."""
+    input guard (:func:`~crane_sim.control.hybrid.input_limits` of the feedforward ``sol.u``),
+    and its words ("inputs.F_y peaks at ... N, 32x its limit ... N").
+
+    A slack rope against a minimum tension is an unbounded use (inf). A limit that the
+    feedforward itself already exceeds on those samples is left out: the offset does not cause
+    it, and the run reports it as any other limit violation.
+    """
     wind = (scenario.plant or PlantSpec()).wind_force(window.t)
     reactions, support = _plant_reactions(crane, window, wind)
     dq = crane.to_paper(window.v)
     swing = swing_angle(support.rope)
     report = limit_report(scenario, crane, window.t, dq, window.u, swing, reactions[2])
-    uses = {key: (c["use"], c["peak"], c["limit"], c["unit"]) for key, c in report.checks.items()}
+    count = window.t.size
+    path = limit_report(
+        scenario, crane, sol.t[:count], sol.dq[:, :count], sol.u[:, :count],
+        swing_angle(sol.support.rope[:, :count]), sol.reactions[2, :count],
+    ).checks  # fmt: skip
+    uses = {
+        key: (_use_of(c), c["peak"], c["limit"], c["unit"])
+        for key, c in report.checks.items()
+        if key not in path or _use_of(path[key]) <= 1.0
+    }
     peaks = np.nanmax(np.abs(window.u), axis=1)
+    guard = input_limits(sol.u)
     for name, peak, bound in zip(crane.system.input_names, peaks, guard, strict=True):
-        uses[f"{name} (the input guard)"] = (peak / bound, peak, bound, "")
+        unit = report.checks.get(f"inputs.{name}", {}).get("unit", "")
+        uses[f"{name} (the input guard)"] = (peak / bound, peak, bound, unit)
     key = max(uses, key=lambda k: uses[k][0])
     use, peak, bound, unit = uses[key]
-    return use, f"{key} peaks at {peak:.4g} {unit}, {use:.3g}x its limit {bound:.4g} {unit}"
+    unit = f" {unit}" if unit else ""
+    if not np.isfinite(use):
+        return use, f"{key} reaches {peak:.4g}{unit} against its limit {bound:.4g}{unit} (slack)"
+    return use, f"{key} peaks at {peak:.4g}{unit}, {use:.3g}x its limit {bound:.4g}{unit}"
+
+
+def _use_of(check: dict[str, Any]) -> float:
+    """A limit check's use; inf for a lower bound not met at all (a slack rope's tension <= 0)."""
+    return np.inf if check["use"] is None else float(check["use"])
 
 
 def _run_with_plant(scenario: Scenario, start: float) -> Results:

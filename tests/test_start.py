@@ -185,3 +185,37 @@ def test_a_loop_stopped_at_t0_is_reported_and_drawn_without_warnings(
     assert "joint limits at t = 0 s" in one_error_line(captured.err.split("\n", 1)[-1])
     assert "identical" not in captured.err and "Traceback" not in captured.err
     assert sorted(p.name for p in (out / "figures").iterdir())
+
+
+def with_limits(tmp_path: Path, name: str, offset: str, limits: str) -> Path:
+    """A shipped scenario with its own [limits] and plant.initial_offset, as a file (limits are
+    no dotted keys)."""
+    source = Path(load_scenario(name).source)
+    text = source.read_text().replace('"../models/', f'"{source.parent.parent}/models/')
+    text = re.sub(r"^initial_offset = .*$", "", text, flags=re.M)
+    text = re.sub(r"^\[plant\].*$", f"[plant]\ninitial_offset = {offset}", text, flags=re.M)
+    path = tmp_path / f"{name}_limits.toml"
+    path.write_text(f"{text}\n{limits}\n")
+    return path
+
+
+def test_a_limit_the_path_itself_exceeds_is_not_the_offsets(tmp_path: Path) -> None:
+    """M_w = 95 N·m is below the winch's holding torque m g r_w = 98.1 N·m: the feedforward
+    breaks it from t = 0 with or without an offset, so a 0.1 mm sideways start is no refusal."""
+    path = with_limits(
+        tmp_path, "perturbed_offset_damping", "[0.0, 1e-4, 0.0]", "[limits.inputs]\nM_w = 95.0"
+    )
+    first = run(load_scenario(path)).summary["limits"]["first_violation"]
+    assert first["limit"] == "inputs.M_w" and first["time_s"] == 0.0
+    assert first["value"] == pytest.approx(100.0 * G * 0.1, rel=1e-4)
+
+
+def test_a_slack_rope_in_the_start_window_is_named(tmp_path: Path) -> None:
+    """50 mm across the gantry's bridge jerks the rope slack within the start: a lower bound not
+    met at all (use None in the limit report) is the largest excess, not a crash."""
+    path = with_limits(tmp_path, "gantry_wind", "[0.0, 0.05, 0.0]", "[limits]\nmin_tension = 500.0")
+    with pytest.raises(InfeasibleMotionError) as err:
+        run(load_scenario(path))
+    message = str(err.value)
+    assert re.search(r"min_tension reaches -[0-9.e+]+ N against its limit 500 N \(slack\)", message)
+    assert "or a smaller horizontal one at" in message
