@@ -1,10 +1,12 @@
 """A load that starts off its path across gravity: the hybrid loop's start impulse (control/start.py).
 
 The controller's model starts at rest with its rope vertical; (5.2) asks it at once for the load
-acceleration β c across the rope, which only a jump θ* = atan(β|c|/g) of the swing gives. Its
-first step answers with the carrier force m_c a_t + (m_c + m) β c, a_t = −l θ̈ = −l a₀² θ*/Δt²
-(BDF-k: θ̈_1 = a₀² θ_1 / Δt²): the oracle below. A start the crane's limits cannot take is
-refused up front, named as what it is; one they can take runs, the same in both loops.
+acceleration β c across the rope, which only a jump θ* = atan(β|c_h| / (g − β c_z)) of the
+swing gives (a load starting c_z high is asked to fall at β c_z at once, leaving the rope a
+vertical pull of g − β c_z per unit mass). Its first step answers with the carrier force
+m_c a_t + (m_c + m) β c, a_t = −l θ̈ = −l a₀² θ*/Δt² (BDF-k: θ̈_1 = a₀² θ_1 / Δt²): the oracle
+below. A start the crane's limits cannot take is refused up front, named as what it is; one
+they can take runs, the same in both loops.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ def loop_parts(scenario):
         ((0.0, 0.004, 0.0), "bdf1", 0.01, "F_y", "trolley"),
         ((0.0, 0.004, 0.0), "bdf1", 0.005, "F_y", "trolley"),  # 4x: as 1/Δt²
         ((-0.002, 0.0, 0.0), "bdf2", 0.01, "F_x", "bridge"),  # a₀ = 3/2, the bridge and trolley
+        ((0.0, 0.004, 0.3), "bdf1", 0.01, "F_y", "trolley"),  # 0.3 m high: g − β c_z = 3.8, 2.7x
     ],
 )
 def test_the_first_step_is_the_swing_jump_of_the_model_at_rest(
@@ -68,10 +71,12 @@ def test_the_first_step_is_the_swing_jump_of_the_model_at_rest(
     window = hybrid.simulate_reference(plant, q0, sol.t, sol.reference, sol.u, controller, 2,
                                        unguarded)  # fmt: skip
     k = plant.system.input_names.index(name)
-    c = np.linalg.norm(offset) * np.sign(sum(offset))
-    demand = scenario.control.beta * c + scenario.control.gains[2] * c * dt  # β c + γ ∫c
+    c = np.linalg.norm(offset[:2]) * np.sign(sum(offset[:2]))
+    demand, up = (
+        scenario.control.beta * x + scenario.control.gains[2] * x * dt for x in (c, offset[2])
+    )
     a0 = BDF_COEFFICIENTS[int(method[3:])][0]
-    theta = np.arctan(demand / G)
+    theta = np.arctan(demand / (G - up))  # the model's rope carries g − (β c_z + γ ∫c_z)
     mass = GANTRY[carrier]
     expected = -mass * 6.0 * a0**2 * theta / dt**2 + (mass + GANTRY["load"]) * demand
     assert window.u[k, 0] == pytest.approx(expected, rel=0.02)
