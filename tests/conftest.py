@@ -1,6 +1,18 @@
-"""Shared fixtures: the paper's crane and its two maneuvers (section 6.2); the order of the modules."""
+"""Shared fixtures: the paper's crane and its two maneuvers (section 6.2); the order of the modules;
+single-threaded BLAS."""
 
+# ruff: noqa: E402  (the environment is set before numpy and casadi load their BLAS)
 from __future__ import annotations
+
+import os
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_name, "1")
+"""The tests' processes, and the CLI runs, notebook kernels and Dask workers they start, run their
+BLAS single-threaded (as the sweeps' workers do: crane_sim.studies.engine.SINGLE_THREADED): two
+xdist workers on two cores, each with a multi-threaded BLAS (numpy's, IPOPT's MUMPS), oversubscribe
+the cores while OpenBLAS's idle threads spin (measured on the planner, notebook and closed-loop
+modules with -n 2: 15 % more CPU). A variable already set is kept."""
 
 import numpy as np
 import pytest
