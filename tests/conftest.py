@@ -26,15 +26,19 @@ PAPER_TARGET = (-2.0, 2.0, -2.0)
 MANEUVERS = {"maneuver1": "cylindrical", "maneuver2": "line"}
 SLOWEST_FIRST = (
     "test_sweep_dask.py",
-    "test_planners.py",
     "test_notebooks.py",
-    "test_compiled_loop.py",
-    "test_packaging.py",
     "test_codegen.py",
     "test_outputs.py",
-    "test_plan_cranes.py",
-    "test_fuzz_scenario.py",
+    "test_packaging.py",
+    "test_planners.py",
+    "test_compiled_loop.py",
+    "test_cli.py",
     "test_output_folders.py",
+    "test_fuzz_scenario.py",
+    "test_urdf_checks.py",
+    "test_layout.py",
+    "test_batched_ticks.py",
+    "test_start.py",
 )
 """The modules that take longest (wall time, measured with --durations), longest first.
 
