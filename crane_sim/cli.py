@@ -870,9 +870,10 @@ def _folder_name(name: str) -> str:
 
 
 _WRITERS = {
-    # two processes draw the figures (forked by write_figures once matplotlib is imported, lean)
-    "figures": ("crane_sim.io.figure_writer", "write_figures", {"processes": 2}, "--no-figures",
-                "figures"),
+    # two processes draw the figures (the helper forked, and the fonts of both loaded, while the
+    # run is solved; matplotlib imported lean)
+    "figures": ("crane_sim.io.figure_writer", "write_figures", {"prepare": "drawing_ready"},
+                "--no-figures", "figures"),
     # spawn=False: the writer runs in Results.write's staging folder, which is renamed into place
     # afterwards, so a viewer started then would be pointed at a vanishing path; --spawn opens
     # the final DIR/recording.rrd once the folder is in place (_run).

@@ -135,3 +135,47 @@ def test_a_writer_imports_its_module_with_the_collector_paused(tmp_path: Path, m
     while_imported, while_writing, frozen = writer.wait()
     assert (while_imported, while_writing) == (False, True)
     assert frozen >= 1000  # the module's lists among them
+
+
+PREPARED_PROBE = """
+import contextlib, os
+from pathlib import Path
+
+LOG = Path(__file__).with_name("log.txt")
+
+
+@contextlib.contextmanager
+def ready():
+    LOG.open("a").write("prepared ")
+    try:
+        yield {"token": os.getpid()}
+    finally:
+        LOG.open("a").write("left")
+
+
+def write(results, folder, token):
+    LOG.open("a").write("wrote ")
+    return token
+"""
+
+
+@pytest.mark.parametrize("sent", [True, False])
+def test_a_writer_prepares_before_it_reports_ready_and_leaves_after_it_wrote(
+    tmp_path: Path, monkeypatch, sent: bool
+) -> None:
+    """``prepare``: entered in the child after the import and before it reports ready (so a
+    failure there comes before anything is written), what it yields given to the writer, left
+    once the writer returned, or when the writer is cancelled before it got anything."""
+    (tmp_path / "prepared_probe.py").write_text(PREPARED_PROBE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    log = tmp_path / "log.txt"
+    writer = ForkedWriter("prepared_probe", "write", prepare="ready")
+    writer.check_import()  # returns once the child is ready
+    assert log.read_text() == "prepared "
+    if sent:
+        writer.send({}, tmp_path)
+        assert writer.wait() not in (None, os.getpid())  # the child's own token
+        assert log.read_text() == "prepared wrote left"
+    else:
+        writer.cancel()
+        assert log.read_text() == "prepared left"

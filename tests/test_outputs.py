@@ -135,7 +135,8 @@ from matplotlib.artist import Artist, kwdoc
 from matplotlib.lines import Line2D
 
 results = pickle.loads(Path(sys.argv[1]).read_bytes())
-writer.write_figures(results, Path(sys.argv[2]), processes=2)
+with writer.drawing_ready() as ready:  # its helper forked and every process's fonts loaded
+    writer.write_figures(results, Path(sys.argv[2]), **ready)
 line = Line2D([0, 1], [0, 1])
 line.set(lw=3.5, color="red")  # set still takes properties and their aliases
 
@@ -153,9 +154,10 @@ print(line.get_linewidth(), "linewidth" in inspect.signature(Line2D.set).paramet
 def test_the_command_lines_lean_figure_writer_draws_the_same_bytes(
     closed_loop: Results, tmp_path: Path
 ) -> None:
-    """crane_sim.io.figure_writer, imported fresh (as the command line's forked writer imports it),
-    skips the generated help of matplotlib's Artist.set and draws every figure to the byte as
-    crane_sim.io.plots does in a process whose matplotlib was imported as it is."""
+    """crane_sim.io.figure_writer, imported fresh and readied (as the command line's forked writer
+    does: its helper forked and the fonts loaded before the results come), skips the generated help
+    of matplotlib's Artist.set and draws every figure to the byte as crane_sim.io.plots does in
+    one process whose matplotlib was imported as it is."""
     import pickle
     import subprocess
     import sys

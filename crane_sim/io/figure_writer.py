@@ -1,4 +1,5 @@
-"""The figure writer as the command line forks it: :func:`crane_sim.io.plots.write_figures`, with
+"""The figure writer as the command line forks it: :func:`crane_sim.io.plots.write_figures` in
+:data:`PROCESSES` processes, readied while the run is solved (:func:`drawing_ready`), with
 matplotlib imported without the text of its ``Artist.set`` methods.
 
 While matplotlib is imported, every Artist subclass (~110 of them) gets a ``set`` method whose
@@ -19,6 +20,15 @@ from __future__ import annotations
 import contextlib
 import sys
 from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from crane_sim.io.forked import ForkedWriter
+    from crane_sim.io.results import Results
+
+PROCESSES = 2
+"""Processes that draw a command line's figures: this writer and one helper (two cores)."""
 
 
 @contextlib.contextmanager
@@ -49,6 +59,21 @@ def artist_help_skipped() -> Iterator[None]:
 
 
 with artist_help_skipped():
-    from crane_sim.io.plots import write_figures
+    from crane_sim.io import plots
 
-__all__ = ["artist_help_skipped", "write_figures"]
+
+def drawing_ready() -> contextlib.AbstractContextManager[dict[str, list[ForkedWriter]]]:
+    """The writer's ``prepare`` (:mod:`crane_sim.io.forked`): its helpers forked and every
+    process's fonts loaded before the results come (:func:`crane_sim.io.plots.drawing_ready`)."""
+    return plots.drawing_ready(PROCESSES)
+
+
+def write_figures(
+    results: Results, folder: Path, helpers: list[ForkedWriter] | None = None, **style: Any
+) -> list[Path]:
+    """The run's figures, drawn by this process and the ``helpers`` that :func:`drawing_ready`
+    forked; ``style``: ``titles``, ``file_format`` (:func:`crane_sim.io.plots.write_figures`)."""
+    return plots.write_figures(results, folder, processes=PROCESSES, helpers=helpers, **style)
+
+
+__all__ = ["PROCESSES", "artist_help_skipped", "drawing_ready", "write_figures"]

@@ -75,22 +75,38 @@ def _collector_paused() -> Iterator[None]:
             gc.enable()
 
 
+def _prepared(module: Any, prepare: str | None) -> contextlib.AbstractContextManager[dict]:
+    """``module.prepare()`` (a context manager yielding more keyword arguments for the writer),
+    or nothing to prepare."""
+    return getattr(module, prepare)() if prepare else contextlib.nullcontext({})
+
+
 def _child(
-    module: str, function: str, kwargs: dict[str, Any], inbox: int, outbox: int, mask: set
+    module: str,
+    function: str,
+    prepare: str | None,
+    kwargs: dict[str, Any],
+    inbox: int,
+    outbox: int,
+    mask: set,
 ) -> None:
-    """Import, report ready, wait for (results, folder), write, report done or the error."""
+    """Import, prepare, report ready, wait for (results, folder), write, report done or the
+    error."""
     try:
         with contextlib.suppress(ValueError):  # not the main thread: SIGTERM just ends it
             signal.signal(signal.SIGTERM, _interrupt)  # cancelled: unwind, cancelling its helpers
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a held interrupt arrives here
         with _collector_paused():
-            writer = getattr(importlib.import_module(module), function)
-        _write_all(outbox, _READY)
-        data = _read_all(inbox)
-        if not data:  # the parent gave up (bad input, failed solve, Ctrl-C): nothing to write
-            return
-        results, folder, late = pickle.loads(data)
-        _write_all(outbox, _DONE + pickle.dumps(writer(results, folder, **kwargs, **late)))
+            imported = importlib.import_module(module)
+        writer = getattr(imported, function)
+        with _prepared(imported, prepare) as prepared:
+            _write_all(outbox, _READY)
+            data = _read_all(inbox)
+            if not data:  # the parent gave up (bad input, failed solve, Ctrl-C): nothing to write
+                return
+            results, folder, late = pickle.loads(data)
+            written = writer(results, folder, **kwargs, **late, **prepared)
+        _write_all(outbox, _DONE + pickle.dumps(written))
     except BaseException as exc:  # every failure goes back to the parent, as itself if it can
         try:
             payload = pickle.dumps(exc)
@@ -105,10 +121,17 @@ def _child(
 
 class ForkedWriter:
     """``module.function(results, folder, **kwargs)`` run in a child process forked now; keyword
-    arguments known only later (a command line parsed after the fork) come with :meth:`configure`."""
+    arguments known only later (a command line parsed after the fork) come with :meth:`configure`.
 
-    def __init__(self, module: str, function: str, **kwargs: Any) -> None:
+    ``prepare`` names a function of ``module`` returning a context manager, entered in the child
+    after the import and before it reports ready (work that needs no results: fonts, helper
+    processes) and left once the writer has returned or failed; what it yields (a dict) is more
+    keyword arguments for the writer.
+    """
+
+    def __init__(self, module: str, function: str, prepare: str | None = None, **kwargs: Any):
         self.module, self.function, self.kwargs = module, function, kwargs
+        self.prepare = prepare
         self.late: dict[str, Any] = {}
         self._pid: int | None = None
         self._payload: tuple[Any, Path] | None = None
@@ -125,8 +148,9 @@ class ForkedWriter:
         if pid == 0:  # the child
             for fd in (inbox_w, outbox_r, *_OPEN_ENDS):
                 os.close(fd)
+            _OPEN_ENDS.clear()  # closed: their numbers may come back as this child's own pipes
             try:
-                _child(module, function, kwargs, inbox_r, outbox_w, held)
+                _child(module, function, prepare, kwargs, inbox_r, outbox_w, held)
             finally:
                 os._exit(0)
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
@@ -175,8 +199,10 @@ class ForkedWriter:
         if self._pid is None:
             if self._payload is None:
                 return None
-            writer = getattr(importlib.import_module(self.module), self.function)
-            return writer(*self._payload, **self.kwargs, **self.late)
+            imported = importlib.import_module(self.module)
+            with _prepared(imported, self.prepare) as prepared:
+                writer = getattr(imported, self.function)
+                return writer(*self._payload, **self.kwargs, **self.late, **prepared)
         status = self._status_byte()
         if status == _READY:
             status = os.read(self._outbox, 1) or _FAILED

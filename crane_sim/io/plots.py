@@ -30,7 +30,8 @@ imported, so no display is needed and the backend of an interactive session is l
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -630,14 +631,16 @@ def write_figures(
     *,
     titles: bool = False,
     file_format: str = "png",
+    helpers: Sequence[ForkedWriter] | None = None,
 ) -> list[Path]:
     """Write the run's figures into ``folder / "figures"`` (created) and return their paths;
     ``titles`` and ``file_format`` as in :class:`FigureOptions` (plain values: a command line
     hands them to a writer forked before it imported matplotlib).
 
-    ``processes > 1`` draws them in that many processes at once (forked here, after matplotlib
-    is imported, each with a share of similar drawing cost). ``share = (k, n)`` writes only the
-    k-th of n shares; the default (0, 1) writes them all.
+    ``processes > 1`` draws them in that many processes at once, each with a share of similar
+    drawing cost: this one and ``helpers``, the other ``processes - 1`` forked ahead by
+    :func:`drawing_ready` (forked here if None). ``share = (k, n)`` writes only the k-th of n
+    shares; the default (0, 1) writes them all.
     """
     options = FigureOptions(titles=titles, file_format=file_format)
     out = Path(folder) / FIGURES_DIR
@@ -655,19 +658,14 @@ def write_figures(
     if processes <= 1:
         return [writer(results, out, options) for writer in _share(writers, *share)]
     style = {"titles": titles, "file_format": file_format}
-    _prepare_text()  # once here, not once in each process forked below
-    helpers = [
-        ForkedWriter(__name__, "write_figures", share=(k, processes), **style)
-        for k in range(1, processes)
-    ]
+    if helpers is None:
+        with drawing_ready(processes) as ahead:
+            return write_figures(results, folder, share, processes, **style, **ahead)
     for helper in helpers:
+        helper.configure(**style)
         helper.send(results, Path(folder))
-    try:
-        mine = write_figures(results, folder, (0, processes), **style)
-        drawn = [mine, *(h.wait() for h in helpers)]
-    finally:
-        for helper in helpers:
-            helper.cancel()
+    mine = write_figures(results, folder, (0, processes), **style)
+    drawn = [mine, *(helper.wait() for helper in helpers)]
     shares = [iter(paths) for paths in drawn]
     owners = [
         next(k for k in range(processes) if w in _share(writers, k, processes)) for w in writers
@@ -675,8 +673,34 @@ def write_figures(
     return [next(shares[k]) for k in owners]
 
 
+@contextmanager
+def drawing_ready(processes: int = 1) -> Iterator[dict[str, list[ForkedWriter]]]:
+    """Ready to draw before the results exist: build matplotlib's math text parser and load this
+    process's fonts, then fork the ``processes - 1`` helpers that will draw the other shares (each
+    readies itself the same way: the parser's grammar, ~0.06 s of CPU, it inherits; the fonts it
+    loads anew, as matplotlib makes its fonts anew in a forked child). Yields the keyword
+    arguments that hand the helpers to :func:`write_figures`; on leaving, every helper still
+    running is stopped and reaped.
+
+    A command line's figure writer enters this as its ``prepare`` (:mod:`crane_sim.io.forked`)
+    while the run is solved, so that no process loads fonts once the results are there.
+    """
+    _prepare_text()
+    helpers = [
+        ForkedWriter(__name__, "write_figures", prepare="drawing_ready", share=(k, processes))
+        for k in range(1, processes)
+    ]
+    try:
+        yield {"helpers": helpers} if helpers else {}
+    finally:
+        for helper in helpers:
+            helper.cancel()
+
+
 def _prepare_text() -> None:
-    """Build matplotlib's math text parser and load the fonts of the labels (``$\\varphi$``, ...)."""
+    """Build matplotlib's math text parser (once per process tree: its grammar is kept by the
+    class) and load the fonts of the labels (``$\\varphi$``, ...); a new parser instance, so the
+    parse is not a cached one."""
     MathTextParser("agg").parse(r"$\varphi\,\dot{s}\,\theta_1$", dpi=DPI)
 
 
