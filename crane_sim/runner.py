@@ -23,7 +23,12 @@ from crane_sim.control.hybrid import (
     simulate_reference,
 )
 from crane_sim.control.plant import Plant
-from crane_sim.control.start import HORIZONTAL_OFFSET_TOL_M, across_gravity, start_steps
+from crane_sim.control.start import (
+    HORIZONTAL_OFFSET_TOL_M,
+    StartTransient,
+    across_gravity,
+    start_steps,
+)
 from crane_sim.errors import CraneSimError, InfeasibleMotionError, ScenarioError, SolverError
 from crane_sim.inverse.feasibility import check_motion, check_tension
 from crane_sim.inverse.flatness import FlatnessSolver, rope_tension
@@ -428,40 +433,58 @@ def check_start_transient(
     q0: np.ndarray,
     sol: InverseSolution,
     controller: HybridController,
-) -> None:
-    """Raise InfeasibleMotionError if the load's horizontal start offset makes the hybrid loop's
-    first steps (an impulse ∝ β|c_h|/Δt², :mod:`crane_sim.control.start`) exceed a limit of the
-    real crane (inputs, speeds, swing, tension: [limits] or the URDF's), its input guard
-    (:func:`~crane_sim.control.hybrid.input_limits`) or its joint limits.
+) -> StartTransient | None:
+    """The start window of a load that starts off its path across gravity (None if it does not):
+    the hybrid loop's first steps, an impulse ∝ β|c_h|/Δt² (:mod:`crane_sim.control.start`),
+    run up front on a fresh controller, and how much of the real crane's limits they use.
 
-    Those steps are run up front on a fresh controller: a start the crane cannot answer is not
-    reported as a diverged loop (or as an ordinary limit violation) but as what it is.
+    Raises InfeasibleMotionError when the loop could not get through that window at all: the
+    impulse exceeds its input guard (:func:`~crane_sim.control.hybrid.input_limits`), or the
+    window stops (non-finite, Newton, the joint limits). A window that only exceeds the crane's
+    limits ([limits] or the URDF's) is not refused: the run goes on and its limit report names
+    the violation, with :meth:`StartTransient.cause` as its cause.
     """
     load = plant.output(q0, np.zeros_like(q0))[0]
     size = float(np.linalg.norm(across_gravity(plant, load - sol.reference[0][:, 0])))
     if size <= HORIZONTAL_OFFSET_TOL_M:
-        return
+        return None
     window, stop = _start_window(plant, q0, sol, controller)
-    use, excess = _start_excess(scenario, crane, window, sol)
-    if stop is None and use <= 1.0:
-        return
+    most, exceeded, (guard_use, guard_words) = _start_uses(scenario, crane, window, sol)
+    use, limit, peak, bound, unit = most
     gains, opts = controller.gains, controller.solver.options
+    transient = StartTransient(
+        offset=tuple(scenario.plant.initial_offset), size=size, beta=gains.beta, dt=opts.dt,
+        order=opts.order, end=float(window.t[-1]), limit=limit, peak=peak, bound=bound,
+        unit=unit, use=use, guard_use=guard_use, exceeded=exceeded,
+    )  # fmt: skip
+    if stop is None and guard_use <= 1.0:
+        return transient
     demand = gains.beta * size + gains.gamma * size * opts.dt  # |β c + γ ∫c| at t_0, ċ = 0
-    steps = start_steps(opts.order)
-    allowed = (
-        f"a horizontal one below about {size / use * 1e3:.2g} mm"
-        if stop is None and np.isfinite(use)
-        else "a smaller horizontal one"
-    )
+    if stop is not None and stop.startswith("controller: "):
+        allowed = (
+            "; this is the controller's Newton failing inside the start window, not an offset "
+            "too large for the input guard (its Newton can jump to a mirror root, the rope "
+            "flipped, at some sideways offsets): try a vertical offset, another sideways one, "
+            f"β or Δt (β = {gains.beta:g}, Δt = {opts.dt:g} s)"
+        )
+    else:
+        within = (
+            f"a horizontal one below about {size / guard_use * 1e3:.2g} mm"
+            if stop is None
+            else "a smaller horizontal one"
+        )
+        allowed = (
+            f"; allowed: a vertical offset (the hoist takes it at once) or {within} at "
+            f"β = {gains.beta:g}, Δt = {opts.dt:g} s (the impulse grows with β and as 1/Δt²)"
+        )
     raise InfeasibleMotionError(
         "the load's horizontal start offset cannot be followed from rest (plant.initial_offset = "
         f"{list(scenario.plant.initial_offset)}: {size * 1e3:.3g} mm across gravity off the "
         f"path's start): the hybrid law (5.2) asks the controller's model, at rest with its rope "
         f"vertical, for a load acceleration of {demand:.3g} m/s² across it at once, which only "
-        f"a jump of the unactuated swing gives, so the inputs of its first {steps} steps (bdf"
-        f"{opts.order}) are an impulse ∝ β|c|/Δt²: {stop or excess}; allowed: a vertical "
-        f"offset (the hoist takes it at once) or {allowed} at β = {gains.beta:g}, "
-        f"Δt = {opts.dt:g} s (the impulse grows with β and as 1/Δt²)",
+        f"a jump of the unactuated swing gives, so the inputs of its first "
+        f"{start_steps(opts.order)} steps (bdf{opts.order}) are an impulse ∝ β|c|/Δt²: "
+        f"{stop or guard_words}{allowed}",
         time=0.0,
     )
 
@@ -484,16 +507,19 @@ def _start_window(
         return stop.partial, str(stop)
 
 
-def _start_excess(
+def _start_uses(
     scenario: Scenario, crane: CraneModel, window: ClosedLoopResult, sol: InverseSolution
-) -> tuple[float, str]:
-    """The largest use of a limit along the loop's first samples, of the real crane's or of the
-    input guard (:func:`~crane_sim.control.hybrid.input_limits` of the feedforward ``sol.u``),
-    and its words ("inputs.F_y peaks at ... N, 32x its limit ... N").
+) -> tuple[
+    tuple[float, str | None, float | None, float | None, str], tuple[str, ...], tuple[float, str]
+]:
+    """What the loop's first samples use of the real crane's limits and of its input guard.
 
-    A slack rope against a minimum tension is an unbounded use (inf). A limit that the
-    feedforward itself already exceeds on those samples is left out: the offset does not cause
-    it, and the run reports it as any other limit violation.
+    The crane's: the limit used most, as its use, key, peak, bound and unit (0, None, None,
+    None, "" without any limit). A slack rope against a minimum tension is an unbounded use
+    (inf). A limit the feedforward itself already exceeds on those samples is left out: the
+    offset does not cause it, and the run reports it as any other limit violation. Then the
+    keys of the crane's limits they exceed. The guard's (:func:`~crane_sim.control.hybrid.input_limits` of the feedforward ``sol.u``):
+    its largest use and its words ("F_y (the input guard) peaks at ... N, 32x its limit ... N").
     """
     wind = (scenario.plant or PlantSpec()).wind_force(window.t)
     reactions, support = _plant_reactions(crane, window, wind)
@@ -505,22 +531,21 @@ def _start_excess(
         scenario, crane, sol.t[:count], sol.dq[:, :count], sol.u[:, :count],
         swing_angle(sol.support.rope[:, :count]), sol.reactions[2, :count],
     ).checks  # fmt: skip
-    uses = {
-        key: (_use_of(c), c["peak"], c["limit"], c["unit"])
+    uses = [
+        (_use_of(c), key, c["peak"], c["limit"], c["unit"])
         for key, c in report.checks.items()
         if key not in path or _use_of(path[key]) <= 1.0
-    }
+    ]
+    most = max(uses, key=lambda item: item[0], default=(0.0, None, None, None, ""))
+    exceeded = tuple(key for use, key, *_ in uses if use > 1.0)
     peaks = np.nanmax(np.abs(window.u), axis=1)
     guard = input_limits(sol.u)
-    for name, peak, bound in zip(crane.system.input_names, peaks, guard, strict=True):
-        unit = report.checks.get(f"inputs.{name}", {}).get("unit", "")
-        uses[f"{name} (the input guard)"] = (peak / bound, peak, bound, unit)
-    key = max(uses, key=lambda k: uses[k][0])
-    use, peak, bound, unit = uses[key]
+    k = int(np.argmax(peaks / guard))
+    name, use = crane.system.input_names[k], float(peaks[k] / guard[k])
+    unit = report.checks.get(f"inputs.{name}", {}).get("unit", "")
     unit = f" {unit}" if unit else ""
-    if not np.isfinite(use):
-        return use, f"{key} reaches {peak:.4g}{unit} against its limit {bound:.4g}{unit} (slack)"
-    return use, f"{key} peaks at {peak:.4g}{unit}, {use:.3g}x its limit {bound:.4g}{unit}"
+    words = f"{name} (the input guard) peaks at {peaks[k]:.4g}{unit}, {use:.3g}x its limit "
+    return most, exceeded, (use, f"{words}{guard[k]:.4g}{unit}")
 
 
 def _use_of(check: dict[str, Any]) -> float:
@@ -534,16 +559,31 @@ def _run_with_plant(scenario: Scenario, start: float) -> Results:
     crane, plant = make_plant(scenario)
     q0 = plant_start(scenario, crane, sol.reference)
     controller = make_controller(scenario, model, sol)
+    transient = None
     if controller is not None:
-        check_start_transient(scenario, crane, plant, q0, sol, controller)
+        transient = check_start_transient(scenario, crane, plant, q0, sol, controller)
     try:
         loop = simulate(plant, q0, sol.t, sol.reference, sol.u, controller)
     except ClosedLoopError as exc:
         partial = _closed_loop_results(
             scenario, sol, crane, exc.partial, time.perf_counter() - start
         )
+        _record_start(partial.summary, transient)
         raise StoppedRunError(exc, partial) from exc
-    return _closed_loop_results(scenario, sol, crane, loop, time.perf_counter() - start)
+    results = _closed_loop_results(scenario, sol, crane, loop, time.perf_counter() - start)
+    _record_start(results.summary, transient)
+    return results
+
+
+def _record_start(summary: dict[str, Any], transient: StartTransient | None) -> None:
+    """summary.json's "start_transient", and its cause on the limit report's first violation
+    when that is the start impulse's (what the CLI's one line then says)."""
+    if transient is None:
+        return
+    summary["start_transient"] = transient.to_dict()
+    first = summary["limits"]["first_violation"]
+    if transient.caused(first):
+        first["cause"] = transient.cause()
 
 
 def run(scenario: Scenario) -> Results:

@@ -5,12 +5,14 @@ acceleration β c across the rope, which only a jump θ* = atan(β|c_h| / (g −
 swing gives (a load starting c_z high is asked to fall at β c_z at once, leaving the rope a
 vertical pull of g − β c_z per unit mass). Its first step answers with the carrier force
 m_c a_t + (m_c + m) β c, a_t = −l θ̈ = −l a₀² θ*/Δt² (BDF-k: θ̈_1 = a₀² θ_1 / Δt²): the oracle
-below. A start the crane's limits cannot take is refused up front, named as what it is; one
-they can take runs, the same in both loops.
+below. A start the loop cannot get through (its input guard, Newton) is refused up front, named
+as what it is; one that only breaks the crane's limits runs and is a limit violation whose cause
+is named (the CLI exits 1 unless --allow-violations); one within them runs; both loops alike.
 """
 
 from __future__ import annotations
 
+import json
 import re
 import warnings
 from pathlib import Path
@@ -32,7 +34,8 @@ from crane_sim.runner import (
     run,
     solve_inverse,
 )
-from crane_sim.studies.worker import CaseTask, failure_reason, run_case
+from crane_sim.studies.report import format_violations
+from crane_sim.studies.worker import CaseTask, failure_reason, run_case, violation_reason
 
 G = 9.81
 GANTRY = {"trolley": 50.0, "bridge": 800.0 + 50.0, "load": 200.0}  # models/gantry_crane.urdf
@@ -95,28 +98,53 @@ def test_a_vertical_offset_has_no_impulse() -> None:
 
 
 @pytest.fixture(scope="module")
-def refused() -> InfeasibleMotionError:
+def over_limits():
+    """2 mm across the gantry's trolley: 2.5x its F_y limit, 0.2 of the input guard."""
+    return run(gantry((0.0, 0.002, 0.0)))
+
+
+def test_a_start_beyond_the_limits_runs_as_a_named_violation(over_limits) -> None:
+    summary = over_limits.summary
+    assert summary["closed_loop"]["status"] == "ok"  # the loop recovers from the impulse
+    start = summary["start_transient"]
+    assert (
+        start["limit"] == "inputs.F_y" and start["exceeds_limits"] and start["window_end_s"] == 0.03
+    )
+    assert 2.0 < start["use"] < 3.0 and 0.1 < start["guard_use"] < 0.3
+    first = summary["limits"]["first_violation"]
+    assert first["limit"] == "inputs.F_y" and first["time_s"] == 0.0  # at its real time
+    assert abs(first["value"]) == pytest.approx(start["peak"], rel=0.05)
+    cause = first["cause"]
+    assert cause.startswith("the start impulse of the sideways initial offset")
+    assert "plant.initial_offset = [0.0, 0.002, 0.0]" in cause and "∝ β|c|/Δt²" in cause
+    allowed = float(re.search(r"below about ([0-9.]+) mm sideways it stays within", cause)[1])
+    assert allowed * 1e-3 == pytest.approx(start["allowed_offset_m"], rel=0.05)
+    # the estimate is the boundary: a bit inside keeps the limits, a bit outside breaks them
+    inside = run(gantry((0.0, 0.9e-3 * allowed, 0.0))).summary
+    assert 0.7 < inside["limits"]["checks"]["inputs.F_y"]["use"] < 1.0
+    assert (
+        inside["limits"]["first_violation"] is None
+        and not inside["start_transient"]["exceeds_limits"]
+    )
+    plant, q0, sol, controller = loop_parts(gantry((0.0, 0.002, 0.0)))  # the loops agree on it
+    reference = hybrid.simulate_reference(plant, q0, sol.t, sol.reference, sol.u, controller)
+    applied = np.vstack([over_limits[name] for name in plant.system.input_names])
+    assert np.nanmax(np.abs(reference.u - applied)) < 1e-6 * np.abs(applied).max()
+    outside = run(gantry((0.0, 1.15e-3 * allowed, 0.0))).summary["limits"]["first_violation"]
+    assert outside["limit"] == "inputs.F_y" and "start impulse" in outside["cause"]
+
+
+def test_a_start_beyond_the_input_guard_is_refused_with_what_passes_it() -> None:
     with pytest.raises(InfeasibleMotionError) as err:
-        run(gantry((0.0, 0.01, 0.0)))
-    return err.value
-
-
-def test_a_start_beyond_the_limits_is_refused_with_what_is_allowed(refused) -> None:
-    message = str(refused)
-    assert refused.time == 0.0
+        run(gantry((0.0, 0.02, 0.0)))
+    message = str(err.value)
+    assert err.value.time == 0.0
     assert message.startswith("the load's horizontal start offset cannot be followed from rest")
-    assert "plant.initial_offset = [0.0, 0.01, 0.0]" in message and "∝ β|c|/Δt²" in message
-    assert re.search(r"inputs\.F_y peaks at [0-9.e+]+ N, [0-9.]+x its limit 5000 N", message)
-    assert "diverged" not in message
+    assert "plant.initial_offset = [0.0, 0.02, 0.0]" in message and "∝ β|c|/Δt²" in message
+    assert re.search(r"F_y \(the input guard\) peaks at [0-9.e+]+ N, 2\.[0-9]+x its", message)
     allowed = float(re.search(r"horizontal one below about ([0-9.]+) mm", message)[1]) * 1e-3
-    assert 1e-5 < allowed < 1e-3
-    # the estimate is the boundary: a bit inside runs within the crane's limits, outside does not
-    inside = run(gantry((0.0, 0.9 * allowed, 0.0)))
-    checks = inside.summary["limits"]["checks"]
-    assert 0.7 < checks["inputs.F_y"]["use"] < 1.0
-    assert inside.summary["limits"]["first_violation"] is None
-    with pytest.raises(InfeasibleMotionError, match="cannot be followed from rest"):
-        run(gantry((0.0, 1.15 * allowed, 0.0)))
+    assert 0.008 < allowed < 0.01  # ~9.4 mm passes the guard (the crane's limits: 0.8 mm)
+    assert run(gantry((0.0, 0.9 * allowed, 0.0))).summary["start_transient"]["guard_use"] < 1.0
 
 
 def test_both_loops_name_the_start_impulse_not_a_divergence() -> None:
@@ -135,10 +163,16 @@ def test_both_loops_name_the_start_impulse_not_a_divergence() -> None:
     assert "10 mm off its path across gravity" in messages[0]
 
 
-def test_the_rotary_crane_refuses_or_follows_its_start_by_its_limits() -> None:
+def test_the_rotary_crane_follows_its_start_or_names_newton() -> None:
     perturbed = load_scenario("perturbed_offset_damping")
-    with pytest.raises(InfeasibleMotionError, match=r"inputs\.M_b peaks at [0-9.e+]+ N·m, 1\.7"):
-        run(perturbed.with_overrides(**{"plant.initial_offset": [0.0, 0.01, 0.5]}))
+    high = run(perturbed.with_overrides(**{"plant.initial_offset": [0.0, 0.01, 0.5]})).summary
+    first = high["limits"]["first_violation"]  # the bridge's doublet: 1.7x M_b's limit
+    assert (
+        first["limit"] == "inputs.M_b"
+        and first["time_s"] <= 0.03
+        and "start impulse" in first["cause"]
+    )
+    assert high["closed_loop"]["status"] == "ok"
     sideways = perturbed.with_overrides(**{"plant.initial_offset": [0.0, 0.01, 0.0]})
     results = run(sideways)  # the bridge's doublet, 0.76 of M_b's limit, then the usual decay
     loop = results.summary["closed_loop"]
@@ -147,28 +181,76 @@ def test_the_rotary_crane_refuses_or_follows_its_start_by_its_limits() -> None:
     plant, q0, sol, controller = loop_parts(sideways)
     reference = hybrid.simulate_reference(plant, q0, sol.t, sol.reference, sol.u, controller)
     assert np.abs(reference.load - np.vstack([results[c] for c in "xyz"])).max() < 1e-9
+    # 1.5 mm at 0.5 m high: the controller's Newton jumps to the mirror root (l < 0) at step 2,
+    # inside the allowed range; the refusal says so and does not ask for a smaller offset
+    with pytest.raises(InfeasibleMotionError) as err:
+        run(perturbed.with_overrides(**{"plant.initial_offset": [0.0, 0.0015, 0.5]}))
+    message = str(err.value)
+    assert "controller: Newton failed at t = 0.02 s" in message and "l = -" in message
+    assert "Newton failing inside the start window" in message and "smaller" not in message
 
 
-def test_a_refused_start_is_a_case_with_its_reason() -> None:
-    outcome = run_case(CaseTask(0, "c0", gantry((0.0, 0.01, 0.0))))
-    assert outcome.status.startswith("failed at t = 0 s: the load's horizontal start offset")
-    assert failure_reason(outcome.status) == (
+def test_the_start_is_a_case_with_its_reason(over_limits) -> None:
+    refused = run_case(CaseTask(0, "c0", gantry((0.0, 0.02, 0.0))))
+    assert refused.status.startswith("failed at t = 0 s: the load's horizontal start offset")
+    assert failure_reason(refused.status) == (
         "the load's horizontal start offset cannot be followed from rest"
+    )
+    violating = run_case(CaseTask(1, "c1", gantry((0.0, 0.002, 0.0))))
+    assert violating.status == "ok" and violating.violation.startswith("limit exceeded at t = 0 s")
+    reason = "inputs.F_y exceeded by the start impulse of the sideways initial offset"
+    assert violation_reason(violating.violation) == reason
+    assert violation_reason("limit exceeded at t = 2 s: speeds.s = 2.1 m/s is above") == (
+        "speeds.s exceeded"
+    )
+    rows = [
+        {"case": "c0", "status": refused.status, "limit_violation": ""},
+        {"case": "c1", "status": "ok", "limit_violation": violating.violation},
+        {"case": "c2", "status": "ok", "limit_violation": ""},
+    ]
+    assert (
+        format_violations(rows)
+        == f"limit-violating: 1 of 3 (33.3 %)\n      1  {reason}  (first: c1)"
     )
 
 
-def test_the_command_line_refuses_it_in_one_line_and_writes_nothing(tmp_path: Path, capsys) -> None:
+def sideways_file(tmp_path: Path, offset: str) -> Path:
+    """gantry_wind with the load offset ``offset`` as a scenario file."""
     source = Path(load_scenario("gantry_wind").source).read_text()
     urdf = Path(__file__).resolve().parent.parent / "models" / "gantry_crane.urdf"
     text = source.replace('"../models/gantry_crane.urdf"', f'"{urdf}"')
-    text = re.sub(r"^\[plant\].*$", "[plant]\ninitial_offset = [0.0, 0.01, 0.0]", text, flags=re.M)
+    text = re.sub(r"^\[plant\].*$", f"[plant]\ninitial_offset = {offset}", text, flags=re.M)
     scenario = tmp_path / "sideways.toml"
     scenario.write_text(text)
+    return scenario
+
+
+def test_the_command_line_refuses_it_in_one_line_and_writes_nothing(tmp_path: Path, capsys) -> None:
+    scenario = sideways_file(tmp_path, "[0.0, 0.02, 0.0]")
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--out", str(out), "--quiet"]) == 1
     line = one_error_line(capsys.readouterr().err)
-    assert "plant.initial_offset = [0.0, 0.01, 0.0]" in line and "allowed:" in line
+    assert "plant.initial_offset = [0.0, 0.02, 0.0]" in line and "allowed:" in line
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == ["sideways.toml"]
+
+
+def test_the_command_line_writes_a_violating_start_and_names_its_cause(
+    tmp_path: Path, capsys
+) -> None:
+    scenario = sideways_file(tmp_path, "[0.0, 0.002, 0.0]")
+    args = ["run", str(scenario), "--quiet", "--no-rerun", "--no-figures", "--out"]
+    assert main([*args, str(tmp_path / "out")]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert f"{scenario}: limit exceeded at t = 0 s: inputs.F_y = " in line
+    assert "the start impulse of the sideways initial offset" in line
+    assert re.search(r"below about 0\.[0-9]+ mm sideways it stays within the limits", line)
+    assert "--allow-violations" in line
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert (
+        summary["start_transient"]["exceeds_limits"]
+        and (tmp_path / "out" / "trajectory.csv").exists()
+    )
+    assert main([*args, str(tmp_path / "accepted"), "--allow-violations"]) == 0
 
 
 def test_a_loop_stopped_at_t0_is_reported_and_drawn_without_warnings(
@@ -215,12 +297,12 @@ def test_a_limit_the_path_itself_exceeds_is_not_the_offsets(tmp_path: Path) -> N
     assert first["value"] == pytest.approx(100.0 * G * 0.1, rel=1e-4)
 
 
-def test_a_slack_rope_in_the_start_window_is_named(tmp_path: Path) -> None:
-    """50 mm across the gantry's bridge jerks the rope slack within the start: a lower bound not
-    met at all (use None in the limit report) is the largest excess, not a crash."""
+def test_a_slack_rope_in_the_start_window_is_no_crash(tmp_path: Path) -> None:
+    """50 mm across the gantry jerks the rope slack within the start: a lower bound not met at
+    all (use None in the limit report) is an unbounded use of the crane's limits, not a crash;
+    the guard (6.4x) refuses the start."""
     path = with_limits(tmp_path, "gantry_wind", "[0.0, 0.05, 0.0]", "[limits]\nmin_tension = 500.0")
-    with pytest.raises(InfeasibleMotionError) as err:
+    with pytest.raises(
+        InfeasibleMotionError, match=r"F_y \(the input guard\) peaks at .* 6\.[0-9]+x"
+    ):
         run(load_scenario(path))
-    message = str(err.value)
-    assert re.search(r"min_tension reaches -[0-9.e+]+ N against its limit 500 N \(slack\)", message)
-    assert "or a smaller horizontal one at" in message

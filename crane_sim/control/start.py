@@ -16,9 +16,14 @@ along the rope (section 6.3 answers its 0.5 m with "an abrupt change in M_w").
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
-from crane_sim.control.plant import Plant
+if TYPE_CHECKING:
+    from crane_sim.control.plant import Plant
 
 HORIZONTAL_OFFSET_TOL_M = 1e-9
 """A start offset across gravity below this [m] is round-off (the plant's rest state on γ_d(0))."""
@@ -44,3 +49,93 @@ def start_offset(plant: Plant, order: int | None, error: np.ndarray, i: int) -> 
         return 0.0
     size = float(np.linalg.norm(across_gravity(plant, error)))
     return size if size > HORIZONTAL_OFFSET_TOL_M else 0.0
+
+
+START_IMPULSE_CAUSE = "the start impulse of the sideways initial offset"
+"""How a limit violation inside the start window is named (the message, the sweeps' reason)."""
+
+
+@dataclass(frozen=True)
+class StartTransient:
+    """The start window of a hybrid loop (5.2) whose load starts off its path across gravity.
+
+    Attributes:
+        offset: plant.initial_offset as given [m]; size: its |c_h| across gravity [m].
+        beta: the gain β; dt: the control step Δt [s]; order: BDF-k's k.
+        end: the window's last time [s] (its :func:`start_steps`).
+        limit: the crane's limit (a [limits] key) the window uses most, leaving out those the
+            feedforward already exceeds there; None when the crane has no other.
+        peak, bound, unit: that limit's peak in the window, its bound and unit.
+        use: peak / bound (bound / least tension for min_tension; inf: a slack rope).
+        guard_use: the largest |u| / the input guard (CONTROL_DIVERGENCE_FACTOR × the
+            feedforward's peak) in the window.
+        exceeded: every such limit the window exceeds (the impulse's, not the feedforward's).
+    """
+
+    offset: tuple[float, ...]
+    size: float
+    beta: float
+    dt: float
+    order: int
+    end: float
+    limit: str | None
+    peak: float | None
+    bound: float | None
+    unit: str
+    use: float
+    guard_use: float
+    exceeded: tuple[str, ...] = ()
+
+    @property
+    def exceeds_limits(self) -> bool:
+        """True when the impulse breaks a limit of the crane (the run goes on, and says so)."""
+        return self.use > 1.0
+
+    def caused(self, violation: dict[str, Any] | None) -> bool:
+        """Whether a limit report's first ``violation`` is this impulse's: one of the limits it
+        exceeds, first exceeded within the window."""
+        return (
+            violation is not None
+            and violation["limit"] in self.exceeded
+            and violation["time_s"] <= self.end
+        )
+
+    @property
+    def allowed(self) -> float | None:
+        """The largest |c_h| [m] within the crane's limits (the impulse is ∝ |c_h|), or None."""
+        if self.limit is None or not math.isfinite(self.use) or self.use <= 0.0:
+            return None
+        return self.size / self.use
+
+    def cause(self) -> str:
+        """What a limit violation inside the window is: the words the run's message appends."""
+        allowed = self.allowed
+        within = (
+            f"below about {allowed * 1e3:.2g} mm sideways it stays within the limits"
+            if allowed is not None
+            else "a smaller sideways offset keeps the rope taut"
+        )
+        return (
+            f"{START_IMPULSE_CAUSE} (plant.initial_offset = {list(self.offset)}: "
+            f"{self.size * 1e3:.3g} mm across gravity), which (5.2) answers from rest with an "
+            f"impulse ∝ β|c|/Δt² over its first {start_steps(self.order)} steps (bdf{self.order}); "
+            f"{within} at β = {self.beta:g}, Δt = {self.dt:g} s"
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """summary.json's "start_transient" (the use inf of a slack rope as None)."""
+        allowed = self.allowed
+        return {
+            "offset_across_gravity_m": self.size,
+            "window_end_s": self.end,
+            "steps": start_steps(self.order),
+            "limit": self.limit,
+            "peak": self.peak,
+            "bound": self.bound,
+            "unit": self.unit,
+            "use": self.use if math.isfinite(self.use) else None,
+            "exceeds_limits": self.exceeds_limits,
+            "allowed_offset_m": allowed,
+            "guard_use": self.guard_use,
+            "exceeded": list(self.exceeded),
+        }

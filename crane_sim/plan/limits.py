@@ -209,8 +209,9 @@ class LimitReport:
 
     Attributes:
         checks: key -> {"limit", "unit", "source", "peak", "use", "first_exceeded_s"} (plain dict).
-        first_violation: the earliest exceedance {"limit", "time_s", "value", "bound", "unit"},
-            or None when every limit holds.
+        first_violation: the earliest exceedance {"limit", "time_s", "value", "bound", "unit"}
+            (and "cause" where the run knows it: a closed loop's start impulse), or None when
+            every limit holds.
     """
 
     checks: dict[str, dict[str, Any]]
@@ -230,9 +231,10 @@ class LimitReport:
             return ""
         relation = "below" if v["limit"] == "min_tension" else "above"
         value, bound = _distinct(v["value"], v["bound"])
+        cause = f": {v['cause']}" if v.get("cause") else ""
         return (
             f"limit exceeded at t = {v['time_s']:.4g} s: {v['limit']} = {value} "
-            f"{v['unit']} is {relation} its bound {bound} {v['unit']}"
+            f"{v['unit']} is {relation} its bound {bound} {v['unit']}{cause}"
         )
 
 

@@ -17,7 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from crane_sim.studies.worker import LIMIT_USE, failure_reason, inputs_in
+from crane_sim.studies.worker import (
+    LIMIT_USE,
+    LIMIT_VIOLATION,
+    failure_reason,
+    inputs_in,
+    violation_reason,
+)
 
 __all__ = [
     "PERCENTILES",
@@ -27,8 +33,10 @@ __all__ = [
     "failure_counts",
     "format_failures",
     "format_percentiles",
+    "format_violations",
     "merit_stats",
     "merits",
+    "violation_counts",
     "worst_row",
 ]
 
@@ -135,16 +143,30 @@ class FailureCount:
     first_case: str
 
 
+def _counts(reasons: Sequence[tuple[str, str]]) -> list[FailureCount]:
+    """(reason, case) pairs counted by reason, most frequent first (ties in order of appearance)."""
+    counts: Counter[str] = Counter(reason for reason, _ in reasons)
+    first: dict[str, str] = {}
+    for reason, case in reasons:
+        first.setdefault(reason, case)
+    return [FailureCount(reason, n, first[reason]) for reason, n in counts.most_common()]
+
+
 def failure_counts(rows: Sequence[Row]) -> list[FailureCount]:
     """Failed cases by reason, most frequent first (ties in order of appearance)."""
-    counts: Counter[str] = Counter()
-    first: dict[str, str] = {}
-    for row in rows:
-        if row["status"] != "ok":
-            reason = failure_reason(row["status"])
-            counts[reason] += 1
-            first.setdefault(reason, row["case"])
-    return [FailureCount(reason, n, first[reason]) for reason, n in counts.most_common()]
+    return _counts([(failure_reason(r["status"]), r["case"]) for r in rows if r["status"] != "ok"])
+
+
+def violation_counts(rows: Sequence[Row]) -> list[FailureCount]:
+    """Cases that ran to the end but broke a limit, by limit and cause (the start impulse of a
+    sideways initial offset, where it is that), most frequent first."""
+    return _counts(
+        [
+            (violation_reason(row[LIMIT_VIOLATION]), row["case"])
+            for row in rows
+            if row["status"] == "ok" and row.get(LIMIT_VIOLATION)
+        ]
+    )
 
 
 def _fmt(value: float | None) -> str:
@@ -177,13 +199,23 @@ def format_percentiles(rows: Sequence[Row], title: str = "") -> str:
     return "\n".join(lines)
 
 
+def _format_counts(label: str, counts: Sequence[FailureCount], cases: int) -> str:
+    """``<label>: 3 of 200 (1.5 %)`` and one line per reason with its count and first case."""
+    total = sum(c.count for c in counts)
+    line = f"{label}: {total} of {cases} ({100.0 * total / max(cases, 1):.3g} %)"
+    details = [f"  {c.count:>5}  {c.reason}  (first: {c.first_case})" for c in counts]
+    return "\n".join([line, *details])
+
+
 def format_failures(rows: Sequence[Row]) -> str:
     """``failed: 3 of 200 (1.5 %)`` and one line per reason with its count and first case."""
-    failures = failure_counts(rows)
-    total = sum(f.count for f in failures)
-    line = f"failed: {total} of {len(rows)} ({100.0 * total / max(len(rows), 1):.3g} %)"
-    details = [f"  {f.count:>5}  {f.reason}  (first: {f.first_case})" for f in failures]
-    return "\n".join([line, *details])
+    return _format_counts("failed", failure_counts(rows), len(rows))
+
+
+def format_violations(rows: Sequence[Row]) -> str:
+    """``limit-violating: 3 of 200 (1.5 %)`` (cases that ran to the end but broke a limit) and
+    one line per limit and cause with its count and first case."""
+    return _format_counts("limit-violating", violation_counts(rows), len(rows))
 
 
 def worst_row(rows: Sequence[Row]) -> Row | None:
@@ -219,10 +251,13 @@ def report_document(rows: Sequence[Row], groups: dict[str, list[Row]]) -> dict[s
                 "max_case": s.worst_case,
             }
         failures = failure_counts(group)
+        violations = violation_counts(group)
         return {
             "cases": len(group),
             "failed": sum(f.count for f in failures),
             "failure_reasons": {f.reason: f.count for f in failures},
+            "limit_violating": sum(v.count for v in violations),
+            "violation_reasons": {v.reason: v.count for v in violations},
             "figures_of_merit": out,
         }
 

@@ -13,7 +13,9 @@ output folder, writes it all or nothing at the end::
       cases/<case>/                 with keep_runs: each case's trajectory.csv and summary.json
 
 sweep.csv's columns: ``case``, the grid keys, the sampled keys (a vector key as ``key[0]``,
-``key[1]``, ...), ``status`` ("ok" / "failed at t = ... s: ..."), ``failure_time_s``, the
+``key[1]``, ...), ``status`` ("ok" / "failed at t = ... s: ..."), ``failure_time_s``,
+``limit_violation`` (the run's first limit violation as the CLI names it, with its cause where
+known, e.g. the start impulse of a sideways initial offset; empty when every limit holds), the
 figures of merit (:func:`~crane_sim.studies.worker.figure_columns`: the load errors, then per input
 of the crane(s) ``peak_abs_<input>_<unit>`` and ``<input>_min_<unit>``, ``<input>_max_<unit>`` —
 the rotary crane's ``peak_abs_M_b_Nm``, ``peak_abs_F_N``, ``M_w_min_Nm``, ... —, ``limit_use``),
@@ -52,6 +54,7 @@ from crane_sim.studies.report import (
     Row,
     format_failures,
     format_percentiles,
+    format_violations,
     report_document,
     worst_row,
 )
@@ -66,6 +69,7 @@ from crane_sim.studies.store import (
 from crane_sim.studies.worker import (
     ERROR_COLUMNS,
     LIMIT_USE,
+    LIMIT_VIOLATION,
     CaseOutcome,
     CaseTask,
     figure_columns,
@@ -216,6 +220,7 @@ def sweep_columns(sweep: Sweep) -> list[str]:
         *sample_columns(sweep),
         "status",
         "failure_time_s",
+        LIMIT_VIOLATION,
         *figure_columns(sweep_inputs(sweep)),
         "samples",
         *TIMING_COLUMNS,
@@ -236,6 +241,7 @@ def case_row(sweep: Sweep, case: Case, outcome: CaseOutcome) -> dict[str, Any]:
                 row.update((f"{dist.key}[{i}]", v) for i, v in enumerate(value))
     row["status"] = outcome.status
     row["failure_time_s"] = outcome.failure_time
+    row[LIMIT_VIOLATION] = outcome.violation
     row.update(outcome.figures)
     row["samples"] = outcome.samples
     step = outcome.controller_step_us or {}
@@ -612,4 +618,5 @@ def format_report(result: SweepResult) -> str:
             title = f"{label} ({len(rows)} cases):" if len(groups) > 1 else ""
             parts.append(format_percentiles(rows, title))
     parts.append(format_failures(result.rows))
+    parts.append(format_violations(result.rows))
     return "\n".join(parts)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from crane_sim.checks import one_line
+from crane_sim.control.start import START_IMPULSE_CAUSE
 from crane_sim.errors import CraneSimError
 from crane_sim.io.results import Results
 from crane_sim.io.scenario import Scenario
@@ -29,6 +30,7 @@ from crane_sim.io.scenario import Scenario
 __all__ = [
     "ERROR_COLUMNS",
     "LIMIT_USE",
+    "LIMIT_VIOLATION",
     "CaseOutcome",
     "CaseTask",
     "InputFigures",
@@ -38,6 +40,7 @@ __all__ = [
     "input_columns",
     "inputs_in",
     "run_case",
+    "violation_reason",
 ]
 
 ERROR_COLUMNS = (
@@ -55,6 +58,9 @@ axis and its norm (closed-loop runs; empty otherwise)."""
 LIMIT_USE = "limit_use"
 """Each limit's peak use (peak / bound, from summary.json's "limits" where the scenario has
 limits) as a JSON object."""
+LIMIT_VIOLATION = "limit_violation"
+"""The run's first limit violation as the CLI's one line names it (its cause where known: the
+start impulse of a sideways initial offset), empty when every limit holds."""
 _UNIT_TAGS = {"N m": "Nm", "N": "N"}
 _PEAK_COLUMN = re.compile(r"^peak_abs_(?P<name>.+)_(?P<tag>Nm|N)$")
 
@@ -127,6 +133,7 @@ class CaseOutcome:
         controller_step_us: p50 and p99 of the controller step [µs], or None (open loop).
         wall_time: seconds the case took on its worker.
         cpu_time: CPU seconds of the worker thread on the case (what it costs on a quiet machine).
+        violation: the run's first limit violation in one line (see LIMIT_VIOLATION), or None.
         results: the run's columns and summary when asked for (keep_results), else None.
     """
 
@@ -139,6 +146,7 @@ class CaseOutcome:
     controller_step_us: dict[str, float] | None
     wall_time: float
     cpu_time: float = 0.0
+    violation: str | None = None
     results: Results | None = None
 
     @property
@@ -213,6 +221,27 @@ def failure_reason(status: str) -> str:
     return _NUMBER.sub("#", head).strip() or "failed"
 
 
+_VIOLATED = re.compile(r"^limit exceeded at t = [^:]*: (?P<limit>\S+) = ")
+
+
+def violation_reason(message: str) -> str:
+    """The kind of a limit violation, for counting: the limit, and its cause where the run named
+    it. ``limit exceeded at t = 0 s: inputs.F_y = 1.2e+04 N is above its bound 5000 N: the start
+    impulse of the sideways initial offset (...)`` -> ``inputs.F_y exceeded by the start impulse
+    of the sideways initial offset``."""
+    match = _VIOLATED.match(message)
+    reason = f"{match['limit']} exceeded" if match else "limit exceeded"
+    return f"{reason} by {START_IMPULSE_CAUSE}" if START_IMPULSE_CAUSE in message else reason
+
+
+def _violation(summary: dict[str, Any]) -> str | None:
+    """The first limit violation of a run's summary in one line, None if every limit holds."""
+    from crane_sim.plan.limits import LimitReport
+
+    first = summary.get("limits", {}).get("first_violation")
+    return None if first is None else one_line(LimitReport({}, first).message())
+
+
 def dask_setup(worker: Any) -> None:
     """Preload of the embedded cluster's workers: Ctrl-C is the client's to handle.
 
@@ -256,5 +285,6 @@ def run_case(task: CaseTask) -> CaseOutcome:
         controller_step_us=step,
         wall_time=time.perf_counter() - start,
         cpu_time=time.thread_time() - cpu,
+        violation=_violation(summary),
         results=kept,
     )
