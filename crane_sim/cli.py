@@ -644,18 +644,20 @@ def _solve_and_write(
         except StoppedRunError as exc:  # keep what was computed up to the failure
             results, failure = exc.results, exc
         solve_time = time.perf_counter() - start
-        for name, writer in writers:  # a writer that cannot work fails before anything is written
-            _check_writer(name, writer)
         bar.set_description_str(stages[1], refresh=False)  # the label says what runs now
         bar.update()
         forked = [writer for _, writer in writers]
+        names = {id(writer): name for name, writer in writers}
+
+        def check(writer: ForkedWriter) -> None:  # one that cannot work stops all, nothing kept
+            _check_writer(names[id(writer)], writer)
 
         def staged(k: int) -> Callable[[Results, Path], Sent]:
             def then() -> None:  # the k-th writer is done: the label says what runs now
                 bar.set_description_str(stages[k + 2], refresh=False)
                 bar.update()
 
-            write = as_writer(forked, k, then)  # hands the results to every writer
+            write = as_writer(forked, k, then, check)  # hands each writer the results when ready
             # the results without solver objects: unpickling them would import the crane model
             return lambda results, staging: write(results.arrays_only(), staging)
 

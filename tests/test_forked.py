@@ -179,3 +179,34 @@ def test_a_writer_prepares_before_it_reports_ready_and_leaves_after_it_wrote(
     else:
         writer.cancel()
         assert log.read_text() == "prepared left"
+
+
+def test_writers_get_the_results_as_they_become_ready_and_a_failed_check_stops_all(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """as_writer hands each writer the results once its child is ready, the first ready first
+    (not after the slowest import); a check that raises stops every writer, also the one already
+    writing, before the error goes on."""
+    (tmp_path / "slow_probe.py").write_text("import time\ntime.sleep(0.2)\nwrite = None\n")
+    (tmp_path / "late_probe.py").write_text(
+        "import time\nfrom pathlib import Path\n"
+        "def write(results, folder):\n"
+        "    time.sleep(0.6)\n"
+        "    (Path(folder) / 'late.txt').write_text('written')\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    slow, late = ForkedWriter("slow_probe", "write"), ForkedWriter("late_probe", "write")
+    order: list[str] = []
+
+    def check(writer: ForkedWriter) -> None:
+        order.append(writer.module)
+        if writer is slow:
+            raise CraneSimError("the slow one cannot write")
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(CraneSimError, match="cannot write"):
+        as_writer([slow, late], 0, check=check)({}, out)
+    assert order == ["late_probe", "slow_probe"]  # the ready one first, and it was sent
+    time.sleep(0.8)  # long enough for the late writer to have written, had it not been stopped
+    assert list(out.iterdir()) == []

@@ -20,9 +20,10 @@ import gc
 import importlib
 import os
 import pickle
+import select
 import signal
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -277,15 +278,46 @@ class Sent:
         self.writer.cancel()
 
 
+def by_readiness(writers: Sequence[ForkedWriter]) -> Iterator[ForkedWriter]:
+    """``writers`` in the order their children report (ready, or failed to import), each as it
+    does; one that has reported already, or runs in this process, at once."""
+    waiting = list(writers)
+    while waiting:
+        reported = [w for w in waiting if w._pid is None or w._status is not None]
+        if not reported:
+            readable, _, _ = select.select([w._outbox for w in waiting], [], [])
+            reported = [w for w in waiting if w._outbox in readable]
+            for writer in reported:
+                writer._status_byte()  # there: it does not block
+        for writer in reported:
+            waiting.remove(writer)
+            yield writer
+
+
 def as_writer(
-    writers: list[ForkedWriter], k: int, then: Callable[[], None] | None = None
+    writers: list[ForkedWriter],
+    k: int,
+    then: Callable[[], None] | None = None,
+    check: Callable[[ForkedWriter], None] | None = None,
 ) -> Callable[[Any, Path], Sent]:
     """A ``Results.write`` writer that hands the results to every forked writer (once) and
-    returns the ``k``-th as :class:`Sent`."""
+    returns the ``k``-th as :class:`Sent`.
+
+    Each writer gets them as soon as it is ready (:func:`by_readiness`), not after the slowest
+    import: first ``check``-ed (e.g. that it imported; raising stops them all, every one already
+    writing stopped and reaped before the error goes on).
+    """
 
     def write(results: Any, folder: Path) -> Sent:
-        for writer in writers:
-            writer.send(results, folder)
+        try:
+            for writer in by_readiness(writers):
+                if check is not None:
+                    check(writer)
+                writer.send(results, folder)
+        except BaseException:
+            for writer in writers:
+                writer.cancel()
+            raise
         return Sent(writers[k], then)
 
     return write
