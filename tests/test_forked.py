@@ -141,15 +141,23 @@ PREPARED_PROBE = """
 import contextlib, os
 from pathlib import Path
 
+from crane_sim.io.forked import ForkedWriter
+
 LOG = Path(__file__).with_name("log.txt")
+
+
+def idle(results, folder):
+    pass
 
 
 @contextlib.contextmanager
 def ready():
-    LOG.open("a").write("prepared ")
+    helper = ForkedWriter("prepared_probe", "idle")  # the writer's own writer
+    LOG.open("a").write(f"prepared {helper._pid} ")
     try:
         yield {"token": os.getpid()}
     finally:
+        helper.cancel()
         LOG.open("a").write("left")
 
 
@@ -165,20 +173,24 @@ def test_a_writer_prepares_before_it_reports_ready_and_leaves_after_it_wrote(
 ) -> None:
     """``prepare``: entered in the child after the import and before it reports ready (so a
     failure there comes before anything is written), what it yields given to the writer, left
-    once the writer returned, or when the writer is cancelled before it got anything."""
+    once the writer returned. A writer cancelled meanwhile exits at once, without leaving it, but
+    not before it stopped and reaped its own writer children."""
     (tmp_path / "prepared_probe.py").write_text(PREPARED_PROBE)
     monkeypatch.syspath_prepend(str(tmp_path))
     log = tmp_path / "log.txt"
     writer = ForkedWriter("prepared_probe", "write", prepare="ready")
     writer.check_import()  # returns once the child is ready
-    assert log.read_text() == "prepared "
+    prepared, helper = log.read_text().split()
+    assert prepared == "prepared"
     if sent:
         writer.send({}, tmp_path)
         assert writer.wait() not in (None, os.getpid())  # the child's own token
-        assert log.read_text() == "prepared wrote left"
+        assert log.read_text() == f"prepared {helper} wrote left"
     else:
         writer.cancel()
-        assert log.read_text() == "prepared left"
+        assert log.read_text() == f"prepared {helper} "
+        with pytest.raises(ProcessLookupError):  # stopped and reaped by the cancelled writer
+            os.kill(int(helper), 0)
 
 
 def test_writers_get_the_results_as_they_become_ready_and_a_failed_check_stops_all(

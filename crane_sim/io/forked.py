@@ -6,8 +6,9 @@ gives it the results and the folder (pickled through a pipe) and returns at once
 writers draw in parallel; ``wait`` returns what the writer returned when the child has written,
 and raises the child's error: a :class:`CraneSimError` (or an interrupt) as itself, anything else,
 or a child that died, as one :class:`OutputWriteError` line naming the writer. ``cancel`` stops a
-child and reaps it (SIGTERM, which a child takes as an interrupt, so that it cancels its own
-helpers in turn).
+child and reaps it (SIGTERM: the child stops its own writers in turn, then exits at once).
+Children ignore SIGINT: a Ctrl-C at a terminal reaches the whole process group, and the parent,
+interrupted, cancels them.
 
 Where ``os.fork`` does not exist, the writer runs in this process when waited for. Children end
 with ``os._exit``: they never run this process's exit handlers or flush its buffers.
@@ -55,8 +56,22 @@ class _Died(Exception):
     """A child that ended without reporting (killed, or exited from inside its writer)."""
 
 
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+_CHILDREN: set[int] = set()
+"""This process's writer children not reaped yet."""
+
+
+def _stop(signum: int, frame: Any) -> None:
+    """A cancelled child (SIGTERM) stops at once: its own writer children stopped and reaped
+    first (they write into the same staging folder), then it exits without unwinding. Raising an
+    interrupt instead could be swallowed by the callback it lands in (a weakref's, printed as
+    "Exception ignored") and the writer would go on drawing."""
+    for pid in _CHILDREN:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGTERM)
+    for pid in _CHILDREN:
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(pid, 0)
+    os._exit(1)
 
 
 @contextlib.contextmanager
@@ -95,7 +110,8 @@ def _child(
     error."""
     try:
         with contextlib.suppress(ValueError):  # not the main thread: SIGTERM just ends it
-            signal.signal(signal.SIGTERM, _interrupt)  # cancelled: unwind, cancelling its helpers
+            signal.signal(signal.SIGTERM, _stop)  # cancelled
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent cancels it
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a held interrupt arrives here
         with _collector_paused():
             imported = importlib.import_module(module)
@@ -150,10 +166,12 @@ class ForkedWriter:
             for fd in (inbox_w, outbox_r, *_OPEN_ENDS):
                 os.close(fd)
             _OPEN_ENDS.clear()  # closed: their numbers may come back as this child's own pipes
+            _CHILDREN.clear()  # its parent's, not its own
             try:
                 _child(module, function, prepare, kwargs, inbox_r, outbox_w, held)
             finally:
                 os._exit(0)
+        _CHILDREN.add(pid)  # before a held SIGTERM can stop this process (and its children)
         signal.pthread_sigmask(signal.SIG_SETMASK, held)
         os.close(inbox_r)
         os.close(outbox_w)
@@ -256,6 +274,7 @@ class ForkedWriter:
                 _, status = os.waitpid(self._pid, 0)
             os.close(self._outbox)
             _OPEN_ENDS.discard(self._outbox)
+            _CHILDREN.discard(self._pid)
             self._pid = None
         return status
 
