@@ -266,10 +266,12 @@ def test_a_loop_stopped_at_t0_is_reported_and_drawn_without_warnings(
     out = tmp_path / "out"
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        code = main(["run", str(scenario), "--method", "flat", "--no-rerun", "--out", str(out)])
+        code = main(  # quiet: a progress bar kept on a captured stderr would be a line more
+            ["run", str(scenario), "--method", "flat", "--no-rerun", "-q", "--out", str(out)]
+        )
     captured = capsys.readouterr()
     assert code == 1
-    assert "joint limits at t = 0 s" in one_error_line(captured.err.split("\n", 1)[-1])
+    assert "joint limits at t = 0 s" in one_error_line(captured.err)
     assert "identical" not in captured.err and "Traceback" not in captured.err
     assert sorted(p.name for p in (out / "figures").iterdir())
 
