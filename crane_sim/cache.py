@@ -6,10 +6,11 @@ be deleted at any time: it is rebuilt on the next run.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
-__all__ = ["cache_dir"]
+__all__ = ["cache_dir", "installed_identity"]
 
 
 def cache_dir() -> Path:
@@ -18,3 +19,15 @@ def cache_dir() -> Path:
     if base:
         return Path(base)
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "crane_sim"
+
+
+def installed_identity(package: str) -> str:
+    """What identifies the installed ``package`` in a cache key, found without importing it or
+    importlib.metadata (~25 ms of CPU, in each process of a command that reads a cache): the path,
+    size and modification time of its ``__init__``, which an upgrade or reinstall writes anew.
+    "absent" when it is not installed."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or spec.origin is None:
+        return "absent"
+    stat = os.stat(spec.origin)
+    return f"{spec.origin}:{stat.st_size}:{stat.st_mtime_ns}"

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from crane_sim.cache import installed_identity
+
 CHILD = """
 import warnings
 import numpy as np
@@ -207,3 +209,17 @@ def test_parallel_builders_compile_a_library_once(tmp_path: Path) -> None:
     assert len(links) == 1  # one build (its sources compiled, then one link), not two
     library = _library(cache)
     assert Path(f"{library}.sha256").read_text().split()[1] == str(library.stat().st_size)
+
+
+def test_an_installed_package_is_identified_without_importing_it(tmp_path, monkeypatch) -> None:
+    """installed_identity (the cache keys' part for casadi and yourdfpy): found, not imported;
+    changed when the package is written anew (an upgrade), "absent" when it is not installed."""
+    init = tmp_path / "probe_package" / "__init__.py"
+    init.parent.mkdir()
+    init.write_text("VERSION = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = installed_identity("probe_package")
+    assert "probe_package" not in sys.modules
+    init.write_text("VERSION = 12\n")
+    assert installed_identity("probe_package") not in (first, "absent")
+    assert installed_identity("no_such_package_anywhere") == "absent"

@@ -31,7 +31,7 @@ import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
-from crane_sim.cache import cache_dir
+from crane_sim.cache import cache_dir, installed_identity
 
 CSRC = Path(__file__).with_name("csrc")
 """The drivers' C sources (``kernels.h``, ``bdf_newton.c``, ``kernel_map.c``)."""
@@ -173,17 +173,15 @@ _LOADED: dict[str, ctypes.CDLL | None] = {}
 
 
 @functools.cache
-def _casadi_version() -> str:
-    """casadi's version (its code generator writes the code), without importing casadi."""
-    from importlib.metadata import version
-
-    return version("casadi")
+def _installed_casadi() -> str:
+    """The installed casadi (its code generator writes the code), without importing casadi."""
+    return installed_identity("casadi")
 
 
 def library_key(name: str, key_parts: Iterable[str], sources: Iterable[Path], compiler: str) -> str:
     """Hash of everything that determines a library's code and its build."""
     digest = hashlib.sha256()
-    for part in (name, *key_parts, compiler, *CFLAGS, *DRIVER_CFLAGS, _casadi_version(),
+    for part in (name, *key_parts, compiler, *CFLAGS, *DRIVER_CFLAGS, _installed_casadi(),
                  sys.platform):  # fmt: skip
         digest.update(part.encode() + b"\0")
     for path in sorted(sources):

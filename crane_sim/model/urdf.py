@@ -28,7 +28,7 @@ import numpy as np
 from lxml import etree
 
 from crane_sim import checks
-from crane_sim.cache import cache_dir
+from crane_sim.cache import cache_dir, installed_identity
 from crane_sim.checks import BOUNDS, Bounds, one_line, regular_file, show, suggest
 from crane_sim.errors import ScenarioError
 
@@ -468,14 +468,11 @@ def _visual_bounds(robot, joints: dict, parent_joint: dict[str, str]):
 
 def _cache_entry(xml: str) -> Path:
     """Where the check of ``xml`` is kept: keyed by the text, this module and the value checks,
-    and yourdfpy's version (what the check depends on)."""
-    from importlib import metadata  # here: ~20 ms, which a command line spends before it forks
-
+    and the installed yourdfpy (what the check depends on)."""
     digest = hashlib.sha256(xml.encode("utf-8"))
     for module in (__file__, checks.__file__):
         digest.update(Path(module).read_bytes())
-    with contextlib.suppress(metadata.PackageNotFoundError):
-        digest.update(metadata.version("yourdfpy").encode())
+    digest.update(installed_identity("yourdfpy").encode())
     return cache_dir() / "urdf" / f"{digest.hexdigest()}.pickle"
 
 
