@@ -137,11 +137,12 @@ duration and time step. The folder is written all or nothing."""
 SWEEP_DESCRIPTION = """\
 Run a base scenario once per case of a sweep file on Dask and write to DIR:
   sweep.csv       one row per case: the grid and sampled values, status ("ok" or "failed at
-                  t = ... s: ..."), max |e| per axis and of the norm, final e [m], per input of
-                  the crane its peak |u| and min/max (peak_abs_<input>_<unit>, <input>_min_<unit>,
-                  ...: the rotary crane's peak_abs_M_b_Nm, peak_abs_F_N, M_w_min_Nm, ...; the
-                  inputs applied to the plant), limit uses, then the timings (the only columns
-                  that differ between two runs)
+                  t = ... s: ..."), the first limit violation of a case that ran (with its cause,
+                  e.g. a sideways start's impulse), max |e| per axis and of the norm, final e [m],
+                  per input of the crane its peak |u| and min/max (peak_abs_<input>_<unit>,
+                  <input>_min_<unit>, ...: the rotary crane's peak_abs_M_b_Nm, peak_abs_F_N,
+                  M_w_min_Nm, ...; the inputs applied to the plant), limit uses, then the
+                  timings (the only columns that differ between two runs)
   sweep.json      the sweep definition and the statistics of the report
   figures/<name>.png                grids of up to 12 cases: the load errors overlaid
   figures/<name>_distributions.png  Monte Carlo / larger sweeps: CDF per figure of merit
