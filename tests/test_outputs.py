@@ -12,7 +12,9 @@ from rerun.chunk import RrdReader
 
 import crane_sim
 from crane_sim.io import plots, rerun_log
+from crane_sim.io.forked import ForkedWriter
 from crane_sim.io.results import Results
+from crane_sim.io.tickets import Tickets
 from crane_sim.io.wind_series import wind_force
 from crane_sim.runner import run
 
@@ -175,15 +177,33 @@ def test_the_command_lines_lean_figure_writer_draws_the_same_bytes(
         assert (tmp_path / "lean" / "figures" / path.name).read_bytes() == path.read_bytes(), path
 
 
-def test_figure_shares_split_the_figures_between_processes() -> None:
-    """write_figures(share=(k, n)): n processes draw disjoint parts of a run's figures, in order."""
-    figures = [plots.fig3_profile, plots.fig4_paths, plots.fig5_motion, plots.fig_limits,
-               plots.fig6_closed_loop, plots.error_figure]  # fmt: skip
-    shares = [plots._share(figures, k, 2) for k in range(2)]
-    assert sorted(map(id, shares[0] + shares[1])) == sorted(map(id, figures))
-    assert all(part == sorted(part, key=figures.index) for part in shares)
-    assert {len(part) for part in shares} == {3}
-    assert plots._share(figures, 0, 1) == figures
+def test_figures_are_taken_one_at_a_time_by_the_processes_that_draw_them(tmp_path: Path) -> None:
+    """Tickets: every index once, in the issued order, between two forked takers (each takes the
+    next when it is free) and the issuer; None for all once every write end is closed."""
+    tickets = Tickets()
+    takers = [ForkedWriter("test_outputs", "take_slowly", tickets=tickets) for _ in range(2)]
+    for taker in takers:
+        taker.check_import()
+        taker.send({}, tmp_path)
+    time.sleep(0.2)  # both wait for tickets now
+    tickets.issue(list(range(40, 0, -1)))
+    mine = take_slowly({}, tmp_path, tickets)  # the issuer takes too, as write_figures does
+    theirs = [taker.wait() for taker in takers]
+    tickets.close()
+    taken = mine + theirs[0] + theirs[1]
+    assert sorted(taken) == list(range(1, 41))  # each once
+    assert all(part == sorted(part, reverse=True) for part in (mine, *theirs))  # in order
+    assert all(theirs)  # both takers got some: none waited for another's share
+
+
+def take_slowly(results: dict, folder: Path, tickets: Tickets) -> list[int]:
+    """A taker of :func:`test_figures_are_taken_one_at_a_time...` (5 ms per item)."""
+    tickets.forked()
+    taken = []
+    while (k := tickets.take()) is not None:
+        taken.append(k)
+        time.sleep(0.005)
+    return taken
 
 
 def test_gain_study(results: Results, closed_loop: Results, tmp_path: Path) -> None:

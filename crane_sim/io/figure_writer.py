@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from crane_sim.io.forked import ForkedWriter
     from crane_sim.io.results import Results
 
 PROCESSES = 2
@@ -62,18 +61,18 @@ with artist_help_skipped():
     from crane_sim.io import plots
 
 
-def drawing_ready() -> contextlib.AbstractContextManager[dict[str, list[ForkedWriter]]]:
-    """The writer's ``prepare`` (:mod:`crane_sim.io.forked`): its helpers forked and every
-    process's fonts loaded before the results come (:func:`crane_sim.io.plots.drawing_ready`)."""
+def drawing_ready() -> contextlib.AbstractContextManager[dict[str, Any]]:
+    """The writer's ``prepare`` (:mod:`crane_sim.io.forked`): its helpers forked with their
+    tickets and every process's fonts loaded before the results come
+    (:func:`crane_sim.io.plots.drawing_ready`)."""
     return plots.drawing_ready(PROCESSES)
 
 
-def write_figures(
-    results: Results, folder: Path, helpers: list[ForkedWriter] | None = None, **style: Any
-) -> list[Path]:
-    """The run's figures, drawn by this process and the ``helpers`` that :func:`drawing_ready`
-    forked; ``style``: ``titles``, ``file_format`` (:func:`crane_sim.io.plots.write_figures`)."""
-    return plots.write_figures(results, folder, processes=PROCESSES, helpers=helpers, **style)
+def write_figures(results: Results, folder: Path, **ready_and_style: Any) -> list[Path]:
+    """The run's figures, drawn by this process and the helpers that :func:`drawing_ready`
+    forked (its ``helpers`` and ``tickets``); the style: ``titles``, ``file_format``
+    (:func:`crane_sim.io.plots.write_figures`)."""
+    return plots.write_figures(results, folder, processes=PROCESSES, **ready_and_style)
 
 
 __all__ = ["PROCESSES", "artist_help_skipped", "drawing_ready", "write_figures"]

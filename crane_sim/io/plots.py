@@ -47,6 +47,7 @@ from crane_sim.io.forked import ForkedWriter
 from crane_sim.io.panel_axes import PanelAxes
 from crane_sim.io.png import write_png
 from crane_sim.io.results import ERROR_COLUMNS, Results, closed_loop_columns
+from crane_sim.io.tickets import Tickets
 from crane_sim.io.wind_series import wind_force
 from crane_sim.plan.paths import RestToRestProfile
 
@@ -626,75 +627,110 @@ def fig_limits(results: Results, folder: Path, options: FigureOptions = DEFAULT_
 def write_figures(
     results: Results,
     folder: Path,
-    share: tuple[int, int] = (0, 1),
     processes: int = 1,
     *,
     titles: bool = False,
     file_format: str = "png",
-    helpers: Sequence[ForkedWriter] | None = None,
+    helpers: Sequence[ForkedWriter] = (),
+    tickets: Tickets | None = None,
 ) -> list[Path]:
     """Write the run's figures into ``folder / "figures"`` (created) and return their paths;
     ``titles`` and ``file_format`` as in :class:`FigureOptions` (plain values: a command line
     hands them to a writer forked before it imported matplotlib).
 
-    ``processes > 1`` draws them in that many processes at once, each with a share of similar
-    drawing cost: this one and ``helpers``, the other ``processes - 1`` forked ahead by
-    :func:`drawing_ready` (forked here if None). ``share = (k, n)`` writes only the k-th of n
-    shares; the default (0, 1) writes them all.
+    ``processes > 1`` draws them in that many processes at once: this one and ``helpers``, the
+    other ``processes - 1``, forked ahead with their ``tickets`` by :func:`drawing_ready` (here if
+    not given). Each takes the next figure when it is free, the costliest first.
     """
-    options = FigureOptions(titles=titles, file_format=file_format)
-    out = Path(folder) / FIGURES_DIR
-    out.mkdir(parents=True, exist_ok=True)
-    writers = [fig3_profile] if _has_profile(results) else []
-    writers += [fig4_paths, fig5_motion]
-    if _limit_checks(results):
-        writers.append(fig_limits)
-    if _has(results, closed_loop_columns(results.input_names)):
-        writers.append(fig6_closed_loop)
-    if _has(results, ERROR_COLUMNS):
-        writers.append(error_figure)
-    if wind_force(results) is not None:
-        writers.append(fig8_wind)
+    figures = _figures(results)
     if processes <= 1:
-        return [writer(results, out, options) for writer in _share(writers, *share)]
+        out = _figures_folder(folder)
+        options = FigureOptions(titles=titles, file_format=file_format)
+        return [figure(results, out, options) for figure in figures]
     style = {"titles": titles, "file_format": file_format}
-    if helpers is None:
+    if tickets is None:
         with drawing_ready(processes) as ahead:
-            return write_figures(results, folder, share, processes, **style, **ahead)
+            return write_figures(results, folder, processes, **style, **ahead)
     for helper in helpers:
         helper.configure(**style)
         helper.send(results, Path(folder))
-    mine = write_figures(results, folder, (0, processes), **style)
-    drawn = [mine, *(helper.wait() for helper in helpers)]
-    shares = [iter(paths) for paths in drawn]
-    owners = [
-        next(k for k in range(processes) if w in _share(writers, k, processes)) for w in writers
-    ]
-    return [next(shares[k]) for k in owners]
+    tickets.issue(
+        sorted(range(len(figures)), key=lambda k: -_DRAWING_COST.get(figures[k].__name__, 5))
+    )
+    drawn = write_taken(results, folder, tickets, **style)
+    for helper in helpers:
+        drawn.update(helper.wait())
+    return [drawn[k] for k in range(len(figures))]
+
+
+def write_taken(
+    results: Results,
+    folder: Path,
+    tickets: Tickets,
+    *,
+    titles: bool = False,
+    file_format: str = "png",
+) -> dict[int, Path]:
+    """Draw the run's figures whose ``tickets`` this process takes, until none is left: their
+    paths by index in the run's list of figures (a helper of :func:`write_figures`)."""
+    tickets.forked()
+    figures = _figures(results)
+    out = _figures_folder(folder)
+    options = FigureOptions(titles=titles, file_format=file_format)
+    drawn = {}
+    while (k := tickets.take()) is not None:
+        drawn[k] = figures[k](results, out, options)
+    return drawn
+
+
+def _figures(results: Results) -> list[Callable[[Results, Path, FigureOptions], Path]]:
+    """The figures a run has, in their order."""
+    figures = [fig3_profile] if _has_profile(results) else []
+    figures += [fig4_paths, fig5_motion]
+    if _limit_checks(results):
+        figures.append(fig_limits)
+    if _has(results, closed_loop_columns(results.input_names)):
+        figures.append(fig6_closed_loop)
+    if _has(results, ERROR_COLUMNS):
+        figures.append(error_figure)
+    if wind_force(results) is not None:
+        figures.append(fig8_wind)
+    return figures
+
+
+def _figures_folder(folder: Path) -> Path:
+    out = Path(folder) / FIGURES_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 @contextmanager
-def drawing_ready(processes: int = 1) -> Iterator[dict[str, list[ForkedWriter]]]:
+def drawing_ready(processes: int = 1) -> Iterator[dict[str, Any]]:
     """Ready to draw before the results exist: build matplotlib's math text parser and load this
-    process's fonts, then fork the ``processes - 1`` helpers that will draw the other shares (each
-    readies itself the same way: the parser's grammar, ~0.06 s of CPU, it inherits; the fonts it
-    loads anew, as matplotlib makes its fonts anew in a forked child). Yields the keyword
-    arguments that hand the helpers to :func:`write_figures`; on leaving, every helper still
-    running is stopped and reaped.
+    process's fonts, then fork the ``processes - 1`` helpers that will take figures from the same
+    :class:`~crane_sim.io.tickets.Tickets` (each readies itself the same way: the parser's
+    grammar, ~0.06 s of CPU, it inherits; the fonts it loads anew, as matplotlib makes its fonts
+    anew in a forked child). Yields the keyword arguments that hand the helpers and the tickets to
+    :func:`write_figures`; on leaving, every helper still running is stopped and reaped.
 
     A command line's figure writer enters this as its ``prepare`` (:mod:`crane_sim.io.forked`)
     while the run is solved, so that no process loads fonts once the results are there.
     """
     _prepare_text()
+    if processes <= 1:
+        yield {}
+        return
+    tickets = Tickets()
     helpers = [
-        ForkedWriter(__name__, "write_figures", prepare="drawing_ready", share=(k, processes))
-        for k in range(1, processes)
+        ForkedWriter(__name__, "write_taken", prepare="drawing_ready", tickets=tickets)
+        for _ in range(1, processes)
     ]
     try:
-        yield {"helpers": helpers} if helpers else {}
+        yield {"helpers": helpers, "tickets": tickets}
     finally:
         for helper in helpers:
             helper.cancel()
+        tickets.close()
 
 
 def _prepare_text() -> None:
@@ -704,21 +740,11 @@ def _prepare_text() -> None:
     MathTextParser("agg").parse(r"$\varphi\,\dot{s}\,\theta_1$", dpi=DPI)
 
 
-_DRAWING_COST = {"fig3_profile": 5, "fig4_paths": 5, "fig5_motion": 8, "fig_limits": 8,
+_DRAWING_COST = {"fig3_profile": 5, "fig4_paths": 6, "fig5_motion": 8, "fig_limits": 8,
                  "fig6_closed_loop": 6, "error_figure": 3, "fig8_wind": 2}  # fmt: skip
-"""Relative drawing time of each figure (about its number of panels; the 3D view counts more)."""
-
-
-def _share(writers: list[Callable], k: int, n: int) -> list[Callable]:
-    """The figures of share k of n, in their order: the costliest first to the least loaded share."""
-    if not 0 <= k < n:
-        raise ValueError(f"share must be (k, n) with 0 <= k < n, got ({k}, {n})")
-    loads = [0] * n
-    owner = {}
-    for writer in sorted(writers, key=lambda w: -_DRAWING_COST.get(w.__name__, 5)):
-        owner[writer] = loads.index(min(loads))
-        loads[owner[writer]] += _DRAWING_COST.get(writer.__name__, 5)
-    return [writer for writer in writers if owner[writer] == k]
+"""Relative drawing time of each figure (about its number of panels; the 3D view counts more):
+the costliest are taken first, so that the last ones, taken by whichever process is free, are
+small."""
 
 
 def write_gain_study(
