@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
 import time
+from collections.abc import Iterable
 from pathlib import Path
 
 import pytest
@@ -139,6 +141,7 @@ def test_a_writer_imports_its_module_with_the_collector_paused(tmp_path: Path, m
 
 PREPARED_PROBE = """
 import contextlib, os
+from collections.abc import Iterable
 from pathlib import Path
 
 from crane_sim.io.forked import ForkedWriter
@@ -222,3 +225,57 @@ def test_writers_get_the_results_as_they_become_ready_and_a_failed_check_stops_a
     assert order == ["late_probe", "slow_probe"]  # the ready one first, and it was sent
     time.sleep(0.8)  # long enough for the late writer to have written, had it not been stopped
     assert list(out.iterdir()) == []
+
+
+def test_an_interrupt_that_arrives_during_the_fork_leaves_no_child(monkeypatch) -> None:
+    """An interrupt during the fork is held until the parent runs its own code again, and then
+    raised out of the constructor, which returns no writer to cancel: the child must be stopped
+    and reaped there, not left waiting for results on a pipe this process keeps open."""
+    forked: list[int] = []
+    real_fork = os.fork
+
+    def fork_then_interrupted() -> int:
+        pid = real_fork()
+        if pid:
+            forked.append(pid)
+            os.kill(os.getpid(), signal.SIGINT)  # held (blocked) until the fork is through
+        return pid
+
+    monkeypatch.setattr(os, "fork", fork_then_interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ForkedWriter("test_forked", "write_text")
+    assert _reaped(forked[0])
+    # another thread (a notebook's, a progress bar's) takes the signal this one blocks, and its
+    # handler runs in this thread as soon as os.fork returns, before the pid is kept
+    idle = threading.Event()
+    other = threading.Thread(target=idle.wait)
+    other.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            ForkedWriter("test_forked", "write_text")
+    finally:
+        idle.set()
+        other.join()
+    assert _reaped(forked[1])
+
+
+def test_an_interrupt_raised_as_the_fork_holds_signals_leaves_them_unheld(monkeypatch) -> None:
+    """Whatever raises once the interrupts are held for the fork (the call that holds them runs the
+    handler of one that came just before, unless that handler only notes it): the mask must be
+    restored, or this process (a notebook) would never see a Ctrl-C again and its later children
+    could not be cancelled."""
+    real_sigmask = signal.pthread_sigmask
+
+    def sigmask_interrupted(how: int, mask: Iterable[int]) -> set[int]:
+        previous = real_sigmask(how, mask)
+        if how == signal.SIG_BLOCK and signal.SIGINT in set(mask):
+            raise KeyboardInterrupt  # what the handler of a signal that came just before raises
+        return previous
+
+    monkeypatch.setattr(signal, "pthread_sigmask", sigmask_interrupted)
+    open_before = set(os.listdir("/proc/self/fd"))
+    with pytest.raises(KeyboardInterrupt):
+        ForkedWriter("test_forked", "write_text")
+    monkeypatch.undo()
+    assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    assert set(os.listdir("/proc/self/fd")) <= open_before

@@ -74,6 +74,28 @@ def _stop(signum: int, frame: Any) -> None:
     os._exit(1)
 
 
+def _noting(noted: list[int]) -> dict[int, Any]:
+    """This process's Python handlers of the interrupts replaced by one that appends the signal
+    to ``noted`` (in the main thread; elsewhere none runs in this thread): the replaced ones."""
+    previous = {}
+    with contextlib.suppress(ValueError):  # not the main thread
+        for signum in _INTERRUPTS:
+            handler = signal.getsignal(signum)
+            if callable(handler):  # SIG_DFL, SIG_IGN and C handlers raise nothing here
+                previous[signum] = signal.signal(signum, lambda s, f: noted.append(s))
+    return previous
+
+
+def _let_in(mask: set, previous: dict[int, Any], noted: list[int]) -> None:
+    """Undo :func:`_noting` and restore this thread's signal ``mask``, then raise each noted
+    signal again, for its own handler."""
+    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+    for signum, handler in previous.items():
+        signal.signal(signum, handler)
+    for signum in dict.fromkeys(noted):
+        signal.raise_signal(signum)
+
+
 @contextlib.contextmanager
 def _collector_paused() -> Iterator[None]:
     """Python's cyclic garbage collector off for the block (a writer importing its library), and
@@ -154,14 +176,28 @@ class ForkedWriter:
         self._payload: tuple[Any, Path] | None = None
         if not hasattr(os, "fork"):
             return
-        inbox_r, inbox_w = os.pipe()
-        outbox_r, outbox_w = os.pipe()
         sys.stdout.flush()
         sys.stderr.flush()
-        # an interrupt arriving during the fork (in its at-fork hooks) would be printed and lost:
-        # held until both sides are running their own code
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
-        pid = os.fork()
+        # An interrupt during the fork, raised in its at-fork hooks, would be printed and lost;
+        # raised as os.fork returns, it would lose the child's pid. So until the child is recorded
+        # this thread blocks the interrupts (the child inherits that until it has its own
+        # handlers) and, as another thread may take them meanwhile, this process's handlers only
+        # note them; then they are raised again, and an interrupt raised cancels this child.
+        noted: list[int] = []
+        previous = _noting(noted)
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, [])  # the mask to restore: unchanged
+        ends: list[int] = []
+        try:
+            signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+            ends += os.pipe()
+            ends += os.pipe()
+            pid = os.fork()
+        except BaseException:
+            for fd in ends:
+                os.close(fd)
+            _let_in(held, previous, noted)
+            raise
+        inbox_r, inbox_w, outbox_r, outbox_w = ends
         if pid == 0:  # the child
             for fd in (inbox_w, outbox_r, *_OPEN_ENDS):
                 os.close(fd)
@@ -171,13 +207,17 @@ class ForkedWriter:
                 _child(module, function, prepare, kwargs, inbox_r, outbox_w, held)
             finally:
                 os._exit(0)
-        _CHILDREN.add(pid)  # before a held SIGTERM can stop this process (and its children)
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        _CHILDREN.add(pid)  # before a SIGTERM can stop this process (and its children)
         os.close(inbox_r)
         os.close(outbox_w)
         _OPEN_ENDS.update((inbox_w, outbox_r))
         self._pid, self._inbox, self._outbox = pid, inbox_w, outbox_r
         self._status: bytes | None = None
+        try:
+            _let_in(held, previous, noted)
+        except BaseException:  # no writer is returned to cancel it: cancelled here
+            self.cancel()
+            raise
 
     def _status_byte(self) -> bytes:
         """Block until the child reports (ready, or an import failure)."""
