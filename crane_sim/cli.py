@@ -1069,11 +1069,16 @@ def _handling(signum: int, handler: Callable[[int, Any], None]) -> Iterator[None
 
 @contextlib.contextmanager
 def _interrupt_after() -> Iterator[None]:
-    """Hold Ctrl-C until the block ends, then raise it: for imports of compiled extensions
-    (Pinocchio, casadi, numpy), which a KeyboardInterrupt raised halfway through their module
-    initialisation can leave crashing (a segmentation fault, a silent death by SIGINT)."""
+    """Hold Ctrl-C (and SIGTERM, which :func:`_signals_as_interrupt` raises as one too) until the
+    block ends, then raise it: for imports of compiled extensions (Pinocchio, casadi, numpy),
+    which a KeyboardInterrupt raised halfway through their module initialisation can leave
+    crashing (a segmentation fault, a silent death by SIGINT)."""
     held: list[int] = []
-    with _handling(signal.SIGINT, lambda signum, frame: held.append(signum)):
+
+    def hold(signum: int, frame: Any) -> None:
+        held.append(signum)
+
+    with _handling(signal.SIGINT, hold), _handling(signal.SIGTERM, hold):
         yield
     if held:
         raise KeyboardInterrupt

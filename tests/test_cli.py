@@ -379,3 +379,17 @@ def test_spawn_opens_the_final_recording(tmp_path: Path, monkeypatch, capsys) ->
     args = ["run", str(MANEUVER1), "--method", "flat", "--no-figures", "--spawn", "--out", str(out)]
     assert main(args) == 0
     assert opened == [out / "recording.rrd"]
+
+
+def test_a_sigterm_during_a_compiled_import_is_held_until_it_is_done() -> None:
+    """SIGTERM is raised as an interrupt like Ctrl-C, so the imports of compiled extensions hold
+    it too: raised inside their module initialisation it could crash the interpreter (a silent
+    death by SIGINT, as 3 of 50 SIGTERMs to a `crane-sim run` ended, with nothing on stderr)."""
+    from crane_sim.cli import _interrupt_after, _signals_as_interrupt
+
+    reached_the_end = False
+    with _signals_as_interrupt(), pytest.raises(KeyboardInterrupt), _interrupt_after():
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)  # the handler has run by now
+        reached_the_end = True
+    assert reached_the_end
