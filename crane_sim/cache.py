@@ -25,9 +25,13 @@ def installed_identity(package: str) -> str:
     """What identifies the installed ``package`` in a cache key, found without importing it or
     importlib.metadata (~25 ms of CPU, in each process of a command that reads a cache): the path,
     size and modification time of its ``__init__``, which an upgrade or reinstall writes anew.
-    "absent" when it is not installed."""
+    Where that is no file (a namespace package, one imported from a zip, a frozen one), where it
+    comes from; "absent" when it is not installed."""
     spec = importlib.util.find_spec(package)
-    if spec is None or spec.origin is None:
+    if spec is None:
         return "absent"
-    stat = os.stat(spec.origin)
+    try:
+        stat = os.stat(spec.origin)  # TypeError: no origin (a namespace package)
+    except (OSError, TypeError):
+        return f"{spec.origin}:{list(spec.submodule_search_locations or ())}"
     return f"{spec.origin}:{stat.st_size}:{stat.st_mtime_ns}"

@@ -223,3 +223,18 @@ def test_an_installed_package_is_identified_without_importing_it(tmp_path, monke
     init.write_text("VERSION = 12\n")
     assert installed_identity("probe_package") not in (first, "absent")
     assert installed_identity("no_such_package_anywhere") == "absent"
+
+
+def test_a_package_that_is_no_file_is_identified_without_an_error(tmp_path, monkeypatch) -> None:
+    """A namespace package (no __init__) and one imported from a zip: named by where they come
+    from, not "absent" and no OSError."""
+    import zipfile
+
+    (tmp_path / "probe_namespace").mkdir()
+    with zipfile.ZipFile(tmp_path / "probe.zip", "w") as archive:
+        archive.writestr("probe_zipped/__init__.py", "VERSION = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.syspath_prepend(str(tmp_path / "probe.zip"))
+    namespace = installed_identity("probe_namespace")
+    assert "absent" not in namespace and str(tmp_path / "probe_namespace") in namespace
+    assert "probe.zip" in installed_identity("probe_zipped")

@@ -721,11 +721,12 @@ def drawing_ready(processes: int = 1) -> Iterator[dict[str, Any]]:
         yield {}
         return
     tickets = Tickets()
-    helpers = [
-        ForkedWriter(__name__, "write_taken", prepare="drawing_ready", tickets=tickets)
-        for _ in range(1, processes)
-    ]
-    try:
+    helpers: list[ForkedWriter] = []
+    try:  # an interrupt while they are forked cancels those already forked
+        for _ in range(1, processes):
+            helpers.append(
+                ForkedWriter(__name__, "write_taken", prepare="drawing_ready", tickets=tickets)
+            )
         yield {"helpers": helpers, "tickets": tickets}
     finally:
         for helper in helpers:
