@@ -34,7 +34,7 @@ from crane_sim.io.folders import (
     check_output_folder,
     claim_folder,
 )
-from crane_sim.io.forked import ForkedWriter, Sent, as_writer
+from crane_sim.io.forked import ForkedWriter, Sent, as_writer, cancel_all
 
 if TYPE_CHECKING:
     from crane_sim.io.results import Results
@@ -567,8 +567,7 @@ def _cmd_run(args: argparse.Namespace, out: TextIO) -> int:
     try:
         return _run(args, out, writers)
     finally:
-        for _, writer in writers:
-            writer.cancel()
+        cancel_all(writer for _, writer in writers)
 
 
 def _run(args: argparse.Namespace, out: TextIO, writers: list[tuple[str, ForkedWriter]]) -> int:
@@ -906,8 +905,7 @@ def _start_writers(
         if name == "figures":
             writer.configure(titles=args.titles, file_format=args.figure_format)
         writers.append((name, writer))
-    for writer in early.values():
-        writer.cancel()
+    cancel_all(early.values())
     return writers
 
 
@@ -1151,8 +1149,7 @@ def main(argv: list[str] | None = None) -> int:
                 return EXIT_INTERRUPTED
             raise
         finally:
-            for writer in early.values():
-                writer.cancel()
+            cancel_all(early.values())
 
 
 SOLVING_COMMANDS = ("run", "validate", "sweep", "plan")

@@ -279,3 +279,50 @@ def test_an_interrupt_raised_as_the_fork_holds_signals_leaves_them_unheld(monkey
     monkeypatch.undo()
     assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
     assert set(os.listdir("/proc/self/fd")) <= open_before
+
+
+def test_a_second_interrupt_while_writers_are_cancelled_stops_them_all_first(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """cancel_all holds Ctrl-C till every writer is stopped: an interrupt that arrives while the
+    first is cancelled is raised after the last one is reaped, not in the middle of the loop."""
+    from crane_sim.io.forked import cancel_all
+
+    writers = [ForkedWriter("test_forked", "sleep") for _ in range(2)]
+    for writer in writers:
+        writer.send({}, tmp_path)
+    first_cancel = writers[0].cancel
+
+    def interrupted_cancel() -> None:
+        os.kill(os.getpid(), signal.SIGINT)  # the second Ctrl-C, while cancelling
+        first_cancel()
+
+    monkeypatch.setattr(writers[0], "cancel", interrupted_cancel)
+    with pytest.raises(KeyboardInterrupt):
+        cancel_all(writers)
+    assert [writer._pid for writer in writers] == [None, None]  # both stopped and reaped
+
+
+IGNORES_SIGTERM = """
+import signal, time
+
+def write(results, folder):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    time.sleep(60)
+"""
+
+
+def test_a_child_that_does_not_end_on_sigterm_is_killed(tmp_path: Path, monkeypatch) -> None:
+    """cancel: SIGKILL once the grace after SIGTERM is over (a child stuck in a C call), so that
+    cancelling never hangs."""
+    import crane_sim.io.forked as forked
+
+    (tmp_path / "stubborn_probe.py").write_text(IGNORES_SIGTERM)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(forked, "CANCEL_GRACE_S", 0.3)
+    writer = ForkedWriter("stubborn_probe", "write")
+    writer.send({}, tmp_path)
+    time.sleep(0.3)  # writing (SIGTERM ignored) by now
+    start = time.monotonic()
+    writer.cancel()
+    assert writer._pid is None and 0.25 < time.monotonic() - start < 3.0

@@ -24,7 +24,8 @@ import pickle
 import select
 import signal
 import sys
-from collections.abc import Callable, Iterator, Sequence
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,8 @@ from crane_sim.io.folders import OutputWriteError
 
 _READY, _DONE, _FAILED = b"R", b"D", b"F"
 _INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
+CANCEL_GRACE_S = 5.0
+"""How long a cancelled child has to end on SIGTERM before it is killed."""
 _OPEN_ENDS: set[int] = set()
 """This process's ends of the pipes to its writer children: a child forked later closes them, or
 an earlier child would never see its inbox close (end of file) while the later one lives."""
@@ -94,6 +97,28 @@ def _let_in(mask: set, previous: dict[int, Any], noted: list[int]) -> None:
         signal.signal(signum, handler)
     for signum in dict.fromkeys(noted):
         signal.raise_signal(signum)
+
+
+@contextlib.contextmanager
+def interrupts_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held for the block (noted, raised again when it ends, for their own
+    handlers), also when another thread takes them."""
+    noted: list[int] = []
+    previous = _noting(noted)
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+    try:
+        yield
+    finally:
+        _let_in(held, previous, noted)
+
+
+def cancel_all(writers: Iterable[Any]) -> None:
+    """Cancel every one of ``writers`` (anything with ``cancel``), interrupts held till the last
+    is stopped: a second Ctrl-C would otherwise end the loop and leave the rest writing, maybe
+    into a staging folder about to be removed."""
+    with interrupts_held():
+        for writer in writers:
+            writer.cancel()
 
 
 @contextlib.contextmanager
@@ -292,11 +317,22 @@ class ForkedWriter:
         return _Died(f"its process died without a word ({how})")
 
     def cancel(self) -> None:
-        """Stop the child (whatever it is doing: importing, waiting, writing) and reap it."""
+        """Stop the child (whatever it is doing: importing, waiting, writing) and reap it: SIGTERM,
+        and SIGKILL if it has not ended :data:`CANCEL_GRACE_S` later (stuck in a C call)."""
         if self._pid is None:
             return
         with contextlib.suppress(ProcessLookupError):
             os.kill(self._pid, signal.SIGTERM)
+        deadline = time.monotonic() + CANCEL_GRACE_S
+        pause = 0.001
+        with contextlib.suppress(ChildProcessError):
+            while os.waitpid(self._pid, os.WNOHANG) == (0, 0):
+                if time.monotonic() > deadline:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(self._pid, signal.SIGKILL)
+                    break
+                time.sleep(pause)
+                pause = min(2 * pause, 0.05)
         self._reap()
 
     def _close_inbox(self) -> None:
@@ -374,8 +410,7 @@ def as_writer(
                     check(writer)
                 writer.send(results, folder)
         except BaseException:
-            for writer in writers:
-                writer.cancel()
+            cancel_all(writers)
             raise
         return Sent(writers[k], then)
 

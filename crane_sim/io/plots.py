@@ -43,7 +43,7 @@ from matplotlib.mathtext import MathTextParser
 
 from crane_sim.checks import choice
 from crane_sim.io.batched_ticks import batch_ticks
-from crane_sim.io.forked import ForkedWriter
+from crane_sim.io.forked import ForkedWriter, cancel_all
 from crane_sim.io.panel_axes import PanelAxes
 from crane_sim.io.png import write_png
 from crane_sim.io.results import ERROR_COLUMNS, Results, closed_loop_columns
@@ -729,8 +729,7 @@ def drawing_ready(processes: int = 1) -> Iterator[dict[str, Any]]:
             )
         yield {"helpers": helpers, "tickets": tickets}
     finally:
-        for helper in helpers:
-            helper.cancel()
+        cancel_all(helpers)
         tickets.close()
 
 

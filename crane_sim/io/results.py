@@ -16,6 +16,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from crane_sim.io.folders import staged_folder
+from crane_sim.io.forked import cancel_all
 from crane_sim.io.json_write import dumps
 
 LOAD_COLUMNS = ("x", "y", "z", "x_ref", "y_ref", "z_ref", "tension")
@@ -156,7 +157,6 @@ class Results:
                 for handle in pending:
                     handle.wait()
             except BaseException:  # stopped and reaped: none writes into a removed folder
-                for handle in pending:
-                    handle.cancel()
+                cancel_all(pending)
                 raise
         return Path(directory)
