@@ -100,14 +100,16 @@ def _let_in(mask: set, previous: dict[int, Any], noted: list[int]) -> None:
 
 
 @contextlib.contextmanager
-def interrupts_held() -> Iterator[None]:
-    """Ctrl-C and SIGTERM held for the block (noted, raised again when it ends, for their own
-    handlers), also when another thread takes them."""
+def interrupts_held() -> Iterator[set]:
+    """Ctrl-C and SIGTERM held for the block (this thread blocks them and, as another thread may
+    take them, this process's handlers only note them; raised again when it ends, for their own
+    handlers). Yields the signal mask the block ends with (a child forked in it restores it)."""
     noted: list[int] = []
     previous = _noting(noted)
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, [])  # the mask to restore: unchanged
     try:
-        yield
+        signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+        yield held
     finally:
         _let_in(held, previous, noted)
 
@@ -204,44 +206,37 @@ class ForkedWriter:
         sys.stdout.flush()
         sys.stderr.flush()
         # An interrupt during the fork, raised in its at-fork hooks, would be printed and lost;
-        # raised as os.fork returns, it would lose the child's pid. So until the child is recorded
-        # this thread blocks the interrupts (the child inherits that until it has its own
-        # handlers) and, as another thread may take them meanwhile, this process's handlers only
-        # note them; then they are raised again, and an interrupt raised cancels this child.
-        noted: list[int] = []
-        previous = _noting(noted)
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, [])  # the mask to restore: unchanged
+        # raised as os.fork returns, it would lose the child's pid. So interrupts are held until
+        # the child is recorded (the child inherits the blocked mask until it has its own
+        # handlers); one raised then cancels this child, as no writer is returned to cancel it.
         ends: list[int] = []
-        try:
-            signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
-            ends += os.pipe()
-            ends += os.pipe()
-            pid = os.fork()
-        except BaseException:
-            for fd in ends:
-                os.close(fd)
-            _let_in(held, previous, noted)
-            raise
-        inbox_r, inbox_w, outbox_r, outbox_w = ends
-        if pid == 0:  # the child
-            for fd in (inbox_w, outbox_r, *_OPEN_ENDS):
-                os.close(fd)
-            _OPEN_ENDS.clear()  # closed: their numbers may come back as this child's own pipes
-            _CHILDREN.clear()  # its parent's, not its own
-            try:
-                _child(module, function, prepare, kwargs, inbox_r, outbox_w, held)
-            finally:
-                os._exit(0)
-        _CHILDREN.add(pid)  # before a SIGTERM can stop this process (and its children)
-        os.close(inbox_r)
-        os.close(outbox_w)
-        _OPEN_ENDS.update((inbox_w, outbox_r))
-        self._pid, self._inbox, self._outbox = pid, inbox_w, outbox_r
         self._status: bytes | None = None
         try:
-            _let_in(held, previous, noted)
-        except BaseException:  # no writer is returned to cancel it: cancelled here
-            self.cancel()
+            with interrupts_held() as held:
+                ends += os.pipe()
+                ends += os.pipe()
+                pid = os.fork()
+                inbox_r, inbox_w, outbox_r, outbox_w = ends
+                if pid == 0:  # the child
+                    for fd in (inbox_w, outbox_r, *_OPEN_ENDS):
+                        os.close(fd)
+                    _OPEN_ENDS.clear()  # closed: their numbers may come back as its own pipes
+                    _CHILDREN.clear()  # its parent's, not its own
+                    try:
+                        _child(module, function, prepare, kwargs, inbox_r, outbox_w, held)
+                    finally:
+                        os._exit(0)
+                _CHILDREN.add(pid)  # before a SIGTERM can stop this process (and its children)
+                os.close(inbox_r)
+                os.close(outbox_w)
+                _OPEN_ENDS.update((inbox_w, outbox_r))
+                self._pid, self._inbox, self._outbox = pid, inbox_w, outbox_r
+        except BaseException:
+            if self._pid is not None:
+                self.cancel()
+            else:
+                for fd in ends:
+                    os.close(fd)
             raise
 
     def _status_byte(self) -> bytes:
